@@ -11,8 +11,8 @@ import math
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
-from fmu.glue import (STATE_FORMAT, Var, bad_step, log_error, out_of_range, register, state_from_bytes,
-                      state_to_bytes)
+from fmu.glue import (STATE_FORMAT, Var, bad_step, known_references, log_error, out_of_range, register,
+                      state_from_bytes, state_to_bytes)
 from fsm_core import BeamSpec, FsmError, Material, Section, Simulation, discretise
 
 P, I, O = "parameter", "input", "output"
@@ -84,6 +84,7 @@ INPUTS = tuple(v.name for v in INPUT_ROWS)
 OUTPUTS = tuple(v.name for v in TABLE if v.causality == O and v.kind == "Real")
 
 
+@known_references
 class FiniteSegmentBeam(Fmi2Slave):
     """Flexible follower rod by the finite-segment method (Jin et al. 2000): base motion in, tip out."""
 

@@ -9,7 +9,8 @@ import math
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
-from fmu.glue import STATE_FORMAT, Var, bad_step, log_error, register, state_from_bytes, state_to_bytes
+from fmu.glue import (STATE_FORMAT, Var, bad_step, known_references, log_error, register, state_from_bytes,
+                      state_to_bytes)
 from fsm_core import CamProfile as CamLaw
 
 P, O = "parameter", "output"
@@ -35,6 +36,7 @@ PARAMETERS = tuple(v.name for v in TABLE if v.causality == P)
 OUTPUTS = tuple(v.name for v in TABLE if v.causality == O)
 
 
+@known_references
 class CamProfile(Fmi2Slave):
     """Disc cam with a flat-faced translating follower: rise, dwell, return, dwell at constant speed."""
 

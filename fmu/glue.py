@@ -16,6 +16,7 @@ Status policy (pythonfmu offers two non-OK statuses):
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -25,7 +26,7 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-__all__ = ["Var", "register", "log_error", "out_of_range", "bad_step", "state_to_bytes", "state_from_bytes", "STATE_FORMAT"]
+__all__ = ["Var", "register", "known_references", "log_error", "out_of_range", "bad_step", "state_to_bytes", "state_from_bytes", "STATE_FORMAT"]
 
 # A C host that loads libpython can abort at exit inside OpenBLAS's worker threads; one thread avoids it.
 # It must be set before numpy is first imported, and the adapters import this module before fsm_core.
@@ -62,6 +63,27 @@ def register(slave: Fmi2Slave, table: tuple[Var, ...]) -> None:
         initial = Fmi2Initial.exact if var.causality == "parameter" else None
         slave.register_variable(_KINDS[var.kind](var.name, causality=causality, variability=_variability(var),
                                                  initial=initial, description=var.description))
+
+
+def known_references(cls: type) -> type:
+    """Class decorator: the get_*/set_* methods refuse an unknown value reference with a message naming
+    it and the valid range (pythonfmu's own message is the bare number). pythonfmu turns the exception
+    into fmi2Fatal: a host that asks for a variable the model description does not have is broken."""
+    for kind in ("real", "integer", "boolean", "string"):
+        for name in (f"get_{kind}", f"set_{kind}"):
+            setattr(cls, name, _checked(getattr(cls, name), name))
+    return cls
+
+
+def _checked(method, name: str):
+    @functools.wraps(method)
+    def call(self, vrs, *values):
+        unknown = [vr for vr in vrs if vr not in self.vars]
+        if unknown:
+            raise ValueError(f"{name}: value reference = {unknown[0]!r} is not allowed: {type(self).__name__} "
+                             f"has value references 0 to {len(self.vars) - 1} (see modelDescription.xml)")
+        return method(self, vrs, *values)
+    return call
 
 
 def log_error(slave: Fmi2Slave, message: str) -> bool:

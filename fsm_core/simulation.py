@@ -21,6 +21,7 @@ import numpy as np
 from . import state_io as io
 from .base import BasePiece, BaseState, SampledBase, as_piece
 from .errors import FsmError, require
+from .guard import EnergyGuard
 from .integrate import LINEAR_METHODS, METHODS, make_stepper
 from .kane import speed_jump
 from .kinematics import base_twist
@@ -48,6 +49,7 @@ class SimulationState:
     stepper: object
     piece: Callable[[float], BaseState]
     sample: int
+    guard: EnergyGuard
 
 
 class Simulation:
@@ -77,12 +79,15 @@ class Simulation:
         Rule for :meth:`set_input`: "taylor", "linear" or "hold" (see :mod:`fsm_core.base`).
     cutoff : float, optional
         "exact" only: highest natural frequency [rad/s] integrated; the modes above follow quasi-statically.
+    dynamics : str
+        Forward dynamics of :class:`BeamSystem`: "kane" (eq. 23), "recursive" (O(N)) or "auto".
     """
 
     def __init__(self, model: SegmentModel, base=None, *, t0: float = 0.0, integrator: str = "rk45",
                  rtol: float = 1e-6, atol: float = 1e-9, max_step: float = np.inf, step: float | None = None,
                  rho_inf: float = 0.8, initial: str = "rest", input_interpolation: str = "taylor",
-                 q0: np.ndarray | None = None, y0: np.ndarray | None = None, cutoff: float | None = None):
+                 q0: np.ndarray | None = None, y0: np.ndarray | None = None, cutoff: float | None = None,
+                 dynamics: str = "auto"):
         require(initial in INITIAL, "initial", initial, f"it must be one of {INITIAL}")
         methods = (*METHODS, *LINEAR_METHODS)
         require(isinstance(integrator, str) and integrator.lower() in methods, "integrator", integrator,
@@ -95,7 +100,7 @@ class Simulation:
         self._samples = base if isinstance(base, SampledBase) else None
         self._sample = self._samples.index_at(t0) if self._samples else -1
         piece = self._samples.piece(self._sample) if self._samples else _as_piece(t0, base)
-        self.system = BeamSystem(model, piece)
+        self.system = BeamSystem(model, piece, dynamics)
         if q0 is None or y0 is None:
             q_eq, y_eq = self._initial_state(t0, piece(t0), initial)
             q0 = q_eq if q0 is None else q0
@@ -104,7 +109,10 @@ class Simulation:
             step = 1.0 / highest_frequency(model)
         self._stepper = make_stepper(self.system, t0, q0, y0, method=integrator, rtol=rtol, atol=atol,
                                      max_step=max_step, step=step, rho_inf=rho_inf, cutoff=cutoff)
-        self._tip0 = self.outputs().r_tip.copy()
+        self._cache = None
+        out = self.outputs()
+        self._tip0 = out.r_tip.copy()
+        self._guard = EnergyGuard.start(model, _energy(out), out.power_base, piece(t0))
 
     def _initial_state(self, t0: float, b: BaseState, initial: str) -> tuple[np.ndarray, np.ndarray]:
         """Equilibrium coordinates and speeds at t0 (see ``initial``)."""
@@ -167,9 +175,11 @@ class Simulation:
         """Advance to time ``t`` [s] (≥ the current time), taking any sampled base input on the way.
 
         ``max_evaluations`` bounds the right-hand-side evaluations of this call; beyond it FsmError is
-        raised and the state is the last one reached (so a host never waits on a runaway step).
+        raised and the state is the last one reached (so a host never waits on a runaway step). So it is
+        when the energy exceeds the budget of :mod:`fsm_core.guard` (a diverging integration).
         """
         require(np.isfinite(t) and t >= self.t, "t", t, f"it must be finite and >= the current time {self.t}")
+        t_start = self.t
         self.system.budget = self.system.budget_limit = max_evaluations
         try:
             while self._samples is not None and self._sample + 1 < self._samples.times.size \
@@ -180,11 +190,17 @@ class Simulation:
             self._stepper.step_to(t)
         finally:
             self.system.budget = None
+        out = self.outputs()
+        self._guard = self._guard.advance(self.t - t_start, _energy(out), out.power_base,
+                                          self.system.base(self.t), self.t)
 
     def outputs(self) -> Outputs:
-        """Observables of the current state."""
+        """Observables of the current state (kept until the state or the base changes)."""
         q, y = self.q, self.y
-        return outputs(self.model, self.system.evaluate(self.t, q, y), q, y)
+        key = (self.t, q.tobytes(), y.tobytes(), self.system.base)
+        if self._cache is None or self._cache[0] != key:
+            self._cache = key, outputs(self.model, self.system.evaluate(self.t, q, y), q, y)
+        return self._cache[1]
 
     def scalars(self) -> dict[str, float]:
         """The scalar outputs named in :data:`SCALARS` at the current time."""
@@ -205,13 +221,14 @@ class Simulation:
 
     def snapshot(self) -> SimulationState:
         """Everything needed to come back to this instant."""
-        return SimulationState(self._stepper.snapshot(), self.system.base, self._sample)
+        return SimulationState(self._stepper.snapshot(), self.system.base, self._sample, self._guard)
 
     def restore(self, state: SimulationState) -> None:
         """Return to a :meth:`snapshot`; continuing then repeats the same results."""
         self._stepper.restore(state.stepper)
         self.system.base = state.piece
         self._sample = state.sample
+        self._guard = state.guard
 
     def state_dict(self) -> dict:
         """The whole evolving state as plain JSON-compatible data, for FMI fmi2SerializeFMUstate.
@@ -235,7 +252,7 @@ class Simulation:
         return io.seal({"format": SIMULATION_FORMAT, "version": io.VERSION, "model": _fingerprint(self.model),
                         "input_interpolation": self.input_interpolation, "samples": _samples_digest(self._samples),
                         "sample": self._sample, "base": base, "tip0": io.encode(self._tip0),
-                        "stepper": self._stepper.state_dict()}, nested=("stepper",))
+                        "guard": io.encode(np.array(self._guard.as_list())), "stepper": self._stepper.state_dict()}, nested=("stepper",))
 
     def load_state_dict(self, d) -> None:
         """Continue from a :meth:`state_dict` (possibly of another instance, in another process).
@@ -248,7 +265,8 @@ class Simulation:
             non-finite value. The simulation is then left as it was.
         """
         w = "simulation state"
-        keys = ("format", "version", "model", "input_interpolation", "samples", "sample", "base", "tip0", "stepper")
+        keys = ("format", "version", "model", "input_interpolation", "samples", "sample", "base", "tip0", "guard",
+                "stepper")
         d = io.fields(io.unseal(d, SIMULATION_FORMAT, w, nested=("stepper",)), keys, w)
         _compare(d["model"], _fingerprint(self.model), "model")
         for key, mine in (("input_interpolation", self.input_interpolation),
@@ -260,6 +278,7 @@ class Simulation:
         require(d["sample"] == sample, f"{w}.sample", d["sample"], "it must be -1 without a SampledBase")
         piece = self._samples.piece(sample) if d["base"] is None and n else _piece(d["base"], f"{w}.base")
         tip0 = io.array(d["tip0"], f"{w}.tip0", (3,))
+        guard = self._guard.with_list(io.array(d["guard"], f"{w}.guard", (4,)))
         old = self.system.base
         self.system.base = piece                     # the stepper's fresh solver evaluates the rhs
         try:
@@ -267,7 +286,12 @@ class Simulation:
         except BaseException:
             self.system.base = old
             raise
-        self._sample, self._tip0 = sample, tip0
+        self._sample, self._tip0, self._guard = sample, tip0, guard
+
+
+def _energy(out: Outputs) -> float:
+    """Mechanical energy T + V of the beam [J], as the guard counts it."""
+    return out.energy_kinetic + out.energy_strain
 
 
 def _as_piece(t0: float, base) -> Callable[[float], BaseState]:

@@ -4,6 +4,9 @@
     fsm-beam paper --core   the same case through fsm_core alone, no FMUs
     fsm-beam run scenarios/X.toml [--out results] [--short]
                             run a scenario file: results/<name>/ with CSV, PNG plots and summary.json
+    fsm-beam list           the scenario files in scenarios/, one line each
+    fsm-beam export-ssp scenarios/X.toml [--out FILE.ssp] [--dist dist]
+                            the scenario's coupled system as an SSP 1.0 archive (SystemStructure.ssd + FMUs)
 """
 
 from __future__ import annotations
@@ -12,9 +15,12 @@ import argparse
 import json
 from pathlib import Path
 
+SCENARIOS = Path(__file__).resolve().parent          # the scenario files shipped with the package
+
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="fsm-beam", description=__doc__)
+    parser = argparse.ArgumentParser(prog="fsm-beam", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     paper = sub.add_parser("paper", help="the paper's cam-follower case: FMUs coupled by fmpy (CSV, PNG, JSON)")
     paper.add_argument("--core", action="store_true", help="run through fsm_core alone, without the FMUs")
@@ -30,9 +36,17 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--short", action="store_true", help="stop at short_stop_time (the CI version)")
     run.add_argument("--dist", type=Path, default=Path("dist"), help="where the FMUs are built")
     run.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
+    sub.add_parser("list", help="the scenario files in scenarios/, one line each")
+    from .ssp import add_parser as ssp_parser
+    ssp_parser(sub)
     args = parser.parse_args(argv)
     if args.command == "run":
         return _run(args)
+    if args.command == "list":
+        return _list()
+    if args.command == "export-ssp":
+        from .ssp import main as ssp_main
+        return ssp_main(args)
     if args.core:
         from .paper_core import run_paper_case
         summary = run_paper_case(args.out, tuple(args.segments), args.integrator, args.rtol, not args.no_plot)
@@ -41,6 +55,19 @@ def main(argv: list[str] | None = None) -> int:
         summary = run_paper_fmu(args.out, tuple(args.segments), args.dt, args.rtol, plot=not args.no_plot)
     print(json.dumps(summary, indent=2))
     print(f"wrote CSV, paper_cam.png and summary.json into {args.out}/")
+    return 0
+
+
+def _list() -> int:
+    """The ``list`` subcommand: name, stop time, step and description of every scenario file."""
+    from .scenario import ScenarioError, load
+    for path in sorted(SCENARIOS.glob("*.toml")):
+        try:
+            sc = load(path)
+            print(f"{str(path.relative_to(Path.cwd()) if path.is_relative_to(Path.cwd()) else path):<44} "
+                  f"{sc.stop_time * 1e3:>9.3f} ms  {sc.description}")
+        except ScenarioError as err:
+            print(f"{path}: cannot be loaded: {err}")
     return 0
 
 

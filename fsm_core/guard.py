@@ -1,0 +1,83 @@
+"""Divergence guard: the beam may not hold more energy than the base and the loads can have given it.
+
+An explicit method beyond its stability limit (or any runaway integration) makes the mechanical energy
+E = T + V grow without bound while every number stays finite for a while. The guard bounds E by what
+the energy balance allows,
+
+    E(t) ≤ factor · (E_0 + E_load + ½ m (v_max + ω_max L)² + W(t)),     W(t) = ∫ |P_base| dt,
+
+with E_0 the energy at the start, E_load the work of the constant loads (tip force, weight, return-spring
+preload) over one beam length, the rigid-body kinetic energy at the largest base speeds seen, and W the
+work the base can have done: the trapezoidal integral of |P_base| over the communication steps. The
+absolute value and the factor (10 by default, as the stability study's criterion) absorb the
+quadrature error of coarse steps; a physical run stays far below the bound (E ≤ E_0 + E_load + W
+exactly, for a passive beam), an unstable one crosses it within a few steps of its blow-up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .errors import FsmError
+from .kinematics import BaseState
+from .model import SegmentModel
+
+__all__ = ["EnergyGuard", "GUARD_FACTOR"]
+
+GUARD_FACTOR = 10.0
+
+
+@dataclass(frozen=True)
+class EnergyGuard:
+    """Running energy budget of one simulation (immutable: :meth:`advance` returns the next one).
+
+    ``floor`` [J] is E_0 + E_load; ``work`` [J] is W(t); ``power`` [W] is |P_base| at the last check;
+    ``v_max`` [m/s] and ``omega_max`` [rad/s] are the largest base speeds seen.
+    """
+
+    floor: float
+    mass: float
+    length: float
+    work: float = 0.0
+    power: float = 0.0
+    v_max: float = 0.0
+    omega_max: float = 0.0
+    factor: float = GUARD_FACTOR
+
+    @classmethod
+    def start(cls, model: SegmentModel, energy: float, power: float, base: BaseState,
+              factor: float = GUARD_FACTOR) -> "EnergyGuard":
+        """The budget at t0 for a beam holding ``energy`` [J] with the base delivering ``power`` [W]."""
+        spec, mass = model.spec, float(np.sum(model.mass))
+        loads = abs(spec.tip_force) + abs(spec.spring_preload) + mass * float(np.linalg.norm(spec.gravity))
+        return cls(energy + loads * spec.length, mass, spec.length, power=abs(power),
+                   v_max=abs(base.v), omega_max=abs(base.omega), factor=factor)
+
+    def bound(self) -> float:
+        """Largest energy [J] the budget allows."""
+        rigid = 0.5 * self.mass * (self.v_max + self.omega_max * self.length) ** 2
+        return self.factor * (self.floor + rigid + self.work)
+
+    def advance(self, dt: float, energy: float, power: float, base: BaseState, t: float) -> "EnergyGuard":
+        """The budget after a step of ``dt`` [s] ending at ``t`` with ``energy`` [J] and base ``power`` [W].
+
+        Raises FsmError when ``energy`` exceeds the new :meth:`bound`.
+        """
+        new = replace(self, work=self.work + 0.5 * (self.power + abs(power)) * dt, power=abs(power),
+                      v_max=max(self.v_max, abs(base.v)), omega_max=max(self.omega_max, abs(base.omega)))
+        if not energy <= new.bound():
+            raise FsmError(f"energy = {energy:.6g} J at t = {t!r} s is not allowed: it must stay below "
+                           f"{new.bound():.6g} J, {self.factor:g} times what the base and the loads can have put "
+                           f"in. The integration is unstable: take a smaller step or an implicit method")
+        return new
+
+    def as_list(self) -> list[float]:
+        """The evolving fields (work, power, v_max, omega_max) for a state dict."""
+        return [self.work, self.power, self.v_max, self.omega_max]
+
+    def with_list(self, values) -> "EnergyGuard":
+        """This budget with the evolving fields of :meth:`as_list`."""
+        work, power, v_max, omega_max = (float(v) for v in values)
+        return replace(self, work=work, power=power, v_max=v_max, omega_max=omega_max)
