@@ -1,6 +1,6 @@
 """Build dist/FiniteSegmentBeam.fmu and dist/CamProfile.fmu (FMI 2.0 co-simulation, pythonfmu).
 
-    python build_fmu.py [--dest dist] [--only FiniteSegmentBeam|CamProfile]
+    python build_fmu.py [--dest dist] [--only FiniteSegmentBeam|CamProfile|RotorDrive]
 
 Each FMU carries its own copy of fsm_core and of the FMU glue, in a package whose name is a hash of the
 sources (``fsmbeam_<hash>``); the slave script's name carries the same hash. So two different FMUs, or two
@@ -26,7 +26,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
-FMUS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu"}
+FMUS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu"}
 OPTIONS = {"needsExecutionTool": "false", "canHandleVariableCommunicationStepSize": "true",
            "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "canInterpolateInputs": "false"}
 

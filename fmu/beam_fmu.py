@@ -51,6 +51,9 @@ TABLE = (
     Var("spring_stiffness", "Real", P, 0.0, "N/m", "return spring stiffness, acting at the tip (support=contact)",
         0.0),
     Var("spring_preload", "Real", P, 0.0, "N", "return spring preload towards the cam (support=contact)", 0.0),
+    Var("release_force_y", "Real", P, 0.0, "N", "lateral tip force along base y holding the beam deflected "
+        "until the start time, released then (free vibration; needs dofs planar or spatial)"),
+    Var("release_force_z", "Real", P, 0.0, "N", "lateral tip force along base z, released at the start time"),
     Var("base_rotation", "Boolean", P, False, "", "whether phi_base may be used (lets dofs=auto pick planar)"),
     Var("integrator", "String", P, "rk45", "", "rk45, dop853, radau, bdf, lsoda, rk4, generalized_alpha, or "
                                                "exact (modal, axial scenes without base rotation)"),
@@ -76,6 +79,10 @@ TABLE = (
     Var("F_base", "Real", O, 0.0, "N", "axial force the base exerts on the follower"),
     Var("M_base", "Real", O, 0.0, "N.m", "moment about z the base exerts on the follower"),
     Var("in_contact", "Boolean", O, True, "", "follower touching the cam (always true with support=prescribed)"),
+    Var("contact_gap", "Real", O, 0.0, "m", "gap between follower and cam face: > 0 apart, < 0 penetration "
+        "(0 with support=prescribed)"),
+    Var("contact_gap_rate", "Real", O, 0.0, "m/s", "rate of contact_gap; < 0 closing, at re-contact the "
+        "impact velocity"),
     Var("energy_kinetic", "Real", O, 0.0, "J", "kinetic energy of the beam"),
     Var("energy_strain", "Real", O, 0.0, "J", "strain energy of the joint springs"),
 )
@@ -122,7 +129,8 @@ class FiniteSegmentBeam(Fmi2Slave):
         """Model and stepper from the parameters, the beam at rest in equilibrium at t0."""
         return Simulation(discretise(self._spec()), t0=self._t0, integrator=self.integrator, rtol=self.rtol,
                           atol=self.atol, max_step=self.max_step or math.inf, step=self.step or None,
-                          rho_inf=self.rho_inf, input_interpolation=self.input_interpolation)
+                          rho_inf=self.rho_inf, input_interpolation=self.input_interpolation,
+                          release_force=(self.release_force_y, self.release_force_z))
 
     def exit_initialization_mode(self):
         bad = out_of_range(self, INPUT_ROWS)
@@ -136,6 +144,7 @@ class FiniteSegmentBeam(Fmi2Slave):
         for name, value in self._sim.scalars().items():
             setattr(self, name, float(value))
         self.in_contact = bool(self._sim.in_contact())
+        self.contact_gap, self.contact_gap_rate = self._sim.contact_gap()
 
     def do_step(self, current_time, step_size):
         sim = self._sim

@@ -1,6 +1,7 @@
 """CamProfile: the closed-form cam laws of fsm_core.cam as an FMI 2.0 co-simulation slave (no physics here).
 
-No inputs; outputs describe the follower at t + dt (at t0 after initialization). Status policy: fmu.glue.
+No inputs; outputs describe the follower at t + dt (at t0 after initialization). The slave's workings are
+:class:`fmu.glue.LawSlave`; status policy: :mod:`fmu.glue`.
 """
 
 from __future__ import annotations
@@ -9,8 +10,7 @@ import math
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
-from fmu.glue import (STATE_FORMAT, Var, bad_step, known_references, log_error, register, state_from_bytes,
-                      state_to_bytes)
+from fmu.glue import LawSlave, Var, known_references, state_from_bytes, state_to_bytes
 from fsm_core import CamProfile as CamLaw
 
 P, O = "parameter", "output"
@@ -32,8 +32,8 @@ TABLE = (
     Var("theta", "Real", O, 0.0, "rad", "cam angle (not wrapped)"),
     Var("curvature_radius", "Real", O, 0.0, "m", "cam profile radius of curvature at the contact, r_b + s + s''"),
 )
-PARAMETERS = tuple(v.name for v in TABLE if v.causality == P)
-OUTPUTS = tuple(v.name for v in TABLE if v.causality == O)
+
+LAW = CamLaw                       # outputs = LAW(**parameters).at(t)
 
 
 @known_references
@@ -46,41 +46,22 @@ class CamProfile(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        register(self, TABLE)
-        self._law = None
-        self._t = 0.0
+        self._core = LawSlave(self, TABLE, LAW)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._t = float(start_time)
+        self._core.t = float(start_time)
 
     def exit_initialization_mode(self):
-        self._law = CamLaw(**{name: getattr(self, name) for name in PARAMETERS})
-        self._copy_outputs()
-
-    def _copy_outputs(self) -> None:
-        values = self._law.at(self._t)._asdict()
-        for name in OUTPUTS:
-            setattr(self, name, float(values[name]))
+        self._core.initialize()
 
     def do_step(self, current_time, step_size):
-        if self._law is None:
-            return log_error(self, "do_step called before initialization ended")
-        bad = bad_step(self._t, current_time, step_size)
-        if bad:
-            return log_error(self, bad)
-        self._t = current_time + step_size
-        self._copy_outputs()
-        return True
+        return self._core.step(current_time, step_size)
 
     def _get_fmu_state(self):
-        return {"format": STATE_FORMAT, "model": "CamProfile", "t": self._t,
-                "values": {v.name: getattr(self, v.name) for v in TABLE}, "ready": self._law is not None}
+        return self._core.state()
 
     def _set_fmu_state(self, state):
-        for var in TABLE:
-            setattr(self, var.name, state["values"][var.name])
-        self._t = float(state["t"])
-        self._law = CamLaw(**{name: getattr(self, name) for name in PARAMETERS}) if state["ready"] else None
+        self._core.restore(state)
 
     @staticmethod
     def _fmu_state_to_bytes(state):

@@ -26,7 +26,7 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-__all__ = ["Var", "register", "known_references", "log_error", "out_of_range", "bad_step", "state_to_bytes", "state_from_bytes", "STATE_FORMAT"]
+__all__ = ["Var", "LawSlave", "register", "known_references", "log_error", "out_of_range", "bad_step", "state_to_bytes", "state_from_bytes", "STATE_FORMAT"]
 
 # A C host that loads libpython can abort at exit inside OpenBLAS's worker threads; one thread avoids it.
 # It must be set before numpy is first imported, and the adapters import this module before fsm_core.
@@ -131,3 +131,53 @@ def state_from_bytes(data: bytes, model_identifier: str) -> dict:
     if state.get("model") != model_identifier:
         raise ValueError(f"serialized FMU state belongs to {state.get('model')!r}, not {model_identifier!r}")
     return state
+
+
+class LawSlave:
+    """The workings of a slave with no inputs whose outputs are a closed-form law of time (the cam, the
+    rotor drive), held by the Fmi2Slave subclass as ``self._core``.
+
+    ``law`` is built from the parameters by keyword; its ``at(t)`` returns a NamedTuple holding every
+    output by name. Outputs describe t + dt after a step, t0 after initialization. (Not a base class or a
+    decorator: pythonfmu's C side wants the slave class to subclass Fmi2Slave directly and define its
+    methods itself.)
+    """
+
+    def __init__(self, slave: Fmi2Slave, table: tuple[Var, ...], law: type):
+        register(slave, table)
+        self.slave, self.table, self.law = slave, table, law
+        self.built = None
+        self.t = 0.0
+
+    def _make(self):
+        return self.law(**{v.name: getattr(self.slave, v.name) for v in self.table if v.causality == "parameter"})
+
+    def initialize(self) -> None:
+        self.built = self._make()
+        self._copy_outputs()
+
+    def _copy_outputs(self) -> None:
+        values = self.built.at(self.t)._asdict()
+        for var in self.table:
+            if var.causality == "output":
+                setattr(self.slave, var.name, float(values[var.name]))
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        if self.built is None:
+            return log_error(self.slave, "do_step called before initialization ended")
+        bad = bad_step(self.t, current_time, step_size)
+        if bad:
+            return log_error(self.slave, bad)
+        self.t = current_time + step_size
+        self._copy_outputs()
+        return True
+
+    def state(self) -> dict:
+        return {"format": STATE_FORMAT, "model": type(self.slave).__name__, "t": self.t,
+                "values": {v.name: getattr(self.slave, v.name) for v in self.table}, "ready": self.built is not None}
+
+    def restore(self, state: dict) -> None:
+        for var in self.table:
+            setattr(self.slave, var.name, state["values"][var.name])
+        self.t = float(state["t"])
+        self.built = self._make() if state["ready"] else None

@@ -8,6 +8,7 @@ from .base import BasePiece, SampledBase
 from .beam import BeamSpec, Material, Section, Sectional, sectional_properties
 from .cam import CAM_LAWS, CamOutputs, CamProfile
 from .discretise import discretise, resolve_dofs
+from .drive import DriveOutputs, SpinUp
 from .errors import FsmError
 from .integrate import METHODS, Stepper, make_stepper
 from .kane import accelerations, inertia_bias, mass_matrix, speed_jump
@@ -16,6 +17,7 @@ from .loads import generalized_forces
 from .model import SegmentModel
 from .outputs import Outputs, outputs
 from .simulation import SCALARS, Simulation, SimulationState, simulate
+from .sizing import Sizing, choose_segments
 from .statics import equilibrium, highest_frequency, linearise, natural_frequencies
 from .system import BeamSystem
 
@@ -24,7 +26,8 @@ __all__ = [
     "BeamSpec", "Material", "Section", "Sectional", "sectional_properties", "discretise", "resolve_dofs",
     "SegmentModel",
     # base motion and cam laws
-    "BaseState", "BasePiece", "SampledBase", "CamProfile", "CamOutputs", "CAM_LAWS",
+    "BaseState", "BasePiece", "SampledBase", "CamProfile", "CamOutputs", "CAM_LAWS", "SpinUp",
+    "DriveOutputs",
     # equations (eqs. 8-23)
     "forward", "partials", "mass_matrix", "inertia_bias", "generalized_forces", "accelerations",
     "speed_jump", "BeamSystem",
@@ -32,6 +35,8 @@ __all__ = [
     "equilibrium", "linearise", "natural_frequencies", "highest_frequency",
     # simulation
     "make_stepper", "Stepper", "METHODS", "Simulation", "SimulationState", "simulate", "SCALARS", "Outputs", "outputs",
+    # model sizing (issue 5)
+    "Sizing", "choose_segments",
     # errors
     "FsmError",
 ]

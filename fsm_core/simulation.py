@@ -20,6 +20,7 @@ import numpy as np
 
 from . import state_io as io
 from .base import BasePiece, BaseState, SampledBase, as_piece
+from .discretise import discretise
 from .errors import FsmError, require
 from .guard import EnergyGuard
 from .integrate import LINEAR_METHODS, METHODS, make_stepper
@@ -81,13 +82,17 @@ class Simulation:
         "exact" only: highest natural frequency [rad/s] integrated; the modes above follow quasi-statically.
     dynamics : str
         Forward dynamics of :class:`BeamSystem`: "kane" (eq. 23), "recursive" (O(N)) or "auto".
+    release_force : (float, float)
+        Lateral tip force (along the base y and z axes) [N] that holds the beam deflected until t0 and is
+        released at t0: the beam starts from that static deflection (free vibration). The model's DOF set
+        must carry the deflection ("planar" or "spatial").
     """
 
     def __init__(self, model: SegmentModel, base=None, *, t0: float = 0.0, integrator: str = "rk45",
                  rtol: float = 1e-6, atol: float = 1e-9, max_step: float = np.inf, step: float | None = None,
                  rho_inf: float = 0.8, initial: str = "rest", input_interpolation: str = "taylor",
                  q0: np.ndarray | None = None, y0: np.ndarray | None = None, cutoff: float | None = None,
-                 dynamics: str = "auto"):
+                 dynamics: str = "auto", release_force: tuple[float, float] = (0.0, 0.0)):
         require(initial in INITIAL, "initial", initial, f"it must be one of {INITIAL}")
         methods = (*METHODS, *LINEAR_METHODS)
         require(isinstance(integrator, str) and integrator.lower() in methods, "integrator", integrator,
@@ -102,7 +107,7 @@ class Simulation:
         piece = self._samples.piece(self._sample) if self._samples else _as_piece(t0, base)
         self.system = BeamSystem(model, piece, dynamics)
         if q0 is None or y0 is None:
-            q_eq, y_eq = self._initial_state(t0, piece(t0), initial)
+            q_eq, y_eq = self._initial_state(t0, piece(t0), initial, release_force)
             q0 = q_eq if q0 is None else q0
             y0 = y_eq if y0 is None else y0
         if integrator in FIXED_STEP and step is None:
@@ -114,13 +119,14 @@ class Simulation:
         self._tip0 = out.r_tip.copy()
         self._guard = EnergyGuard.start(model, _energy(out), out.power_base, piece(t0))
 
-    def _initial_state(self, t0: float, b: BaseState, initial: str) -> tuple[np.ndarray, np.ndarray]:
-        """Equilibrium coordinates and speeds at t0 (see ``initial``)."""
-        n = self.model.n_dof
+    def _initial_state(self, t0: float, b: BaseState, initial: str,
+                       release_force: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Equilibrium coordinates and speeds at t0 (see ``initial`` and ``release_force``)."""
+        n, held = self.model.n_dof, _held(self.model, release_force)
         if initial == "comoving":
-            return equilibrium(self.model, b), np.zeros(n)
+            return equilibrium(held, b), np.zeros(n)
         still = BaseState(b.x, 0.0, 0.0, b.phi, 0.0, 0.0)
-        q0 = equilibrium(self.model, still)
+        q0 = equilibrium(held, still)
         return q0, self._jump(t0, q0, np.zeros(n), still, b)
 
     def _jump(self, t: float, q, y, old: BaseState, new: BaseState) -> np.ndarray:
@@ -215,6 +221,14 @@ class Simulation:
         support="prescribed". A method beside :meth:`scalars`, which holds the Real outputs only."""
         return contact_state(self.model, self.q, self.y)[0]
 
+    def contact_gap(self) -> tuple[float, float]:
+        """Gap g = u_x1 [m] between the follower and the cam face (> 0 apart, < 0 penetration) and its
+        rate [m/s] (< 0 closing; at a re-contact, the impact velocity); (0, 0) with support="prescribed"."""
+        if not self.model.contact:
+            return 0.0, 0.0
+        j = self.model.u_index(1)[0]
+        return float(self.q[j]), float(self.y[j])
+
     def contact_force(self) -> float:
         """Normal contact force F_c >= 0 [N] (support="contact"); nan with support="prescribed"."""
         return contact_state(self.model, self.q, self.y)[1]
@@ -287,6 +301,19 @@ class Simulation:
             self.system.base = old
             raise
         self._sample, self._tip0, self._guard = sample, tip0, guard
+
+
+def _held(model: SegmentModel, release_force) -> SegmentModel:
+    """``model`` with ``release_force`` added to its lateral tip load (``model`` itself when zero)."""
+    fy, fz = (float(f) for f in release_force)
+    require(np.isfinite(fy) and np.isfinite(fz), "release_force", release_force, "it must be finite [N]")
+    if fy == 0.0 and fz == 0.0:
+        return model
+    require(model.dofs in ("planar", "spatial"), "release_force", release_force,
+            f"a lateral release needs dofs 'planar' or 'spatial', not {model.dofs!r}")
+    fy0, fz0 = model.spec.tip_lateral_force
+    spec = dataclasses.replace(model.spec, dofs=model.dofs, tip_lateral_force=(fy0 + fy, fz0 + fz))
+    return discretise(spec)
 
 
 def _energy(out: Outputs) -> float:

@@ -7,8 +7,9 @@ from typing import Callable, NamedTuple
 import numpy as np
 import scipy.linalg
 
+from .articulated import accelerations_recursive
 from .base import BaseState
-from .errors import FsmError
+from .errors import FsmError, require
 from .kane import accelerations, inertia_bias, mass_matrix
 from .kinematics import Kinematics, forward
 from .loads import generalized_forces
@@ -16,7 +17,16 @@ from .model import SegmentModel
 from .rotations import compose_rotvec, rotvec_rate_matrix
 from .small_angle import small_angle_equations
 
-__all__ = ["BeamSystem", "Evaluation"]
+__all__ = ["DYNAMICS", "RECURSIVE_FROM", "BeamSystem", "Evaluation"]
+
+#: forward-dynamics paths: the paper's α-solve (eq. 23), the O(N) articulated-body recursion
+#: (fsm_core.articulated), or the faster of the two for the model's DOF set and N
+DYNAMICS = ("kane", "recursive", "auto")
+#: "auto" takes the recursive path from this many segments on: the crossover measured with
+#: scenarios/bench_dynamics.py (CPU time of BeamSystem.ydot, one BLAS thread, 2-core shared machine; three
+#: runs): Kane/recursive is 0.9–1.1 below it (kinematics and F dominate) and 1.1–1.6 at it; planar, spatial,
+#: axial (whose α is factored once): 4.4, 9.9, 1.1 at N = 100 and 390, 800, 2.4 at N = 1000
+RECURSIVE_FROM = {"axial": 200, "planar": 20, "spatial": 20}
 
 
 class Evaluation(NamedTuple):
@@ -24,8 +34,8 @@ class Evaluation(NamedTuple):
 
     base: BaseState
     kin: Kinematics
-    alpha: np.ndarray    # (n, n)
-    h: np.ndarray        # (n,)
+    alpha: np.ndarray    # (n, n); None on the recursive path, which does not form α
+    h: np.ndarray        # (n,); None on the recursive path
     F: np.ndarray        # (n,)
     ydot: np.ndarray     # (n,)
 
@@ -34,11 +44,20 @@ class BeamSystem:
     """Equations of motion of a :class:`SegmentModel` under a base motion ``base(t) -> BaseState``.
 
     The model is constant; ``base`` is the only thing that changes (one piece of input at a time).
+    ``dynamics`` (one of :data:`DYNAMICS`) picks how ẏ is solved: "kane", α ẏ = F − h by Cholesky (eq. 23),
+    the reference, whose :class:`Evaluation` carries α and h; "recursive", the O(N) articulated-body
+    recursion (:func:`fsm_core.articulated.accelerations_recursive`, rotations="exact" only); "auto",
+    "recursive" from :data:`RECURSIVE_FROM` segments on with exact rotations, else "kane".
     """
 
-    def __init__(self, model: SegmentModel, base: Callable[[float], BaseState]):
+    def __init__(self, model: SegmentModel, base: Callable[[float], BaseState], dynamics: str = "kane"):
+        require(dynamics in DYNAMICS, "dynamics", dynamics, f"it must be one of {DYNAMICS}")
+        require(dynamics != "recursive" or not model.linear_rotations, "dynamics", dynamics,
+                "rotations='linear' needs dynamics='kane' or 'auto' (the recursion needs screw axes)")
         self.model = model
         self.base = base
+        self.recursive = dynamics == "recursive" or (
+            dynamics == "auto" and not model.linear_rotations and model.N >= RECURSIVE_FROM[model.dofs])
         self.n = model.n_dof
         self._rot = model.slots < 3
         self._curved = model.dofs == "spatial" and not model.linear_rotations
@@ -49,7 +68,8 @@ class BeamSystem:
         self._factored: tuple | None = None
 
     def evaluate(self, t: float, q: np.ndarray, y: np.ndarray) -> Evaluation:
-        """Kinematics, α (21), h (22), F (15) and ẏ from (23) at time ``t``."""
+        """Kinematics, α (21), h (22), F (15) and ẏ from (23) at time ``t``; on the recursive path
+        kinematics, F and ẏ, with α and h None."""
         if self.budget is not None:
             if self.budget <= 0:
                 raise FsmError(f"work_limit = {self.budget_limit} right-hand-side evaluations per step reached "
@@ -60,6 +80,9 @@ class BeamSystem:
         kin = forward(self.model, q, y, base)
         if self.model.linear_rotations:
             alpha, h, F = small_angle_equations(self.model, base, q, y)
+        elif self.recursive:
+            F = generalized_forces(self.model, kin, q, y)
+            return Evaluation(base, kin, None, None, F, accelerations_recursive(self.model, kin, F))
         else:
             h, F = inertia_bias(self.model, kin), generalized_forces(self.model, kin, q, y)
             if self._constant_alpha:

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+import time
 from pathlib import Path
 
 SCENARIOS = Path(__file__).resolve().parent          # the scenario files shipped with the package
@@ -76,14 +78,34 @@ def _run(args) -> int:
     from .runner import run
     from .scenario import ScenarioError
     try:
-        summary = run(args.scenario, args.out, short=args.short, dist=args.dist, plot=not args.no_plot)
+        summary = run(args.scenario, args.out, short=args.short, dist=args.dist, plot=not args.no_plot,
+                      progress=Progress())
     except ScenarioError as err:
         print(f"fsm-beam run: {err}")
         return 2
     print(json.dumps(summary, indent=2))
-    print(f"wrote {summary['scenario']}.csv, {len(summary['plots'])} PNG and summary.json into "
-          f"{args.out / summary['scenario']}/")
-    return 0 if summary.get("reference", {}).get("passed", True) else 1
+    runs = len(summary.get("variants", [None]))
+    print(f"wrote {runs} CSV, {len(summary['plots'])} PNG and summary.json into {args.out / summary['scenario']}/")
+    return 0 if summary["reference_passed"] in (True, None) else 1
+
+
+class Progress:
+    """A progress line on stderr for runs that last longer than ``after`` seconds, redrawn at most every
+    ``every`` seconds: communication steps done, percentage, elapsed time."""
+
+    def __init__(self, after: float = 1.5, every: float = 0.5):
+        self.after, self.every = after, every
+        self.start = self.shown = None
+
+    def __call__(self, k: int, steps: int) -> None:
+        now = time.perf_counter()
+        if self.start is None or k == 1:
+            self.start, self.shown = now, now
+        if now - self.start >= self.after and (now - self.shown >= self.every or k == steps):
+            self.shown = now
+            end = "\n" if k == steps else ""
+            print(f"\r  step {k}/{steps} ({100 * k / steps:5.1f} %), {now - self.start:6.1f} s", end=end,
+                  file=sys.stderr, flush=True)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ the GUID in the FMU's model description is a hash of the sources it was built fr
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import math
 import re
@@ -25,7 +26,7 @@ import numpy as np
 
 import build_fmu
 from .master import Slave, write_csv
-from .scenario import Scenario, ScenarioError, fmu_table, load
+from .scenario import FMU_ADAPTERS, MONOLITHIC_WIRING, Scenario, ScenarioError, fmu_table, load
 
 __all__ = ["run", "run_network", "ensure_fmu", "monolithic_reference", "csv_reference"]
 
@@ -68,28 +69,31 @@ def _step(slave: Slave, t: float, dt: float) -> None:
         raise RuntimeError(f"instance {slave.name!r}: doStep at t = {t!r} s failed ({err}): {log}") from None
 
 
-def run_network(scenario: Scenario, paths: dict, t_stop: float) -> np.ndarray:
+def run_network(scenario: Scenario, paths: dict, t_stop: float, progress=None, stop_on_failure: bool = False):
     """Couple the scenario's instances from 0 to ``t_stop`` with its communication step and ordering.
 
     ``paths`` maps an FMU name to its .fmu file. "jacobi": at each communication point every input gets its
-    source's output at t, then all instances step from t. "gauss-seidel": the instances step in
-    source-before-target order, each input set just before its instance steps from the newest output.
-    Returns a structured array with "time" and the recorded variables, units in ``dtype.metadata["units"]``.
+    source's output at t (times the connection's gain), then all instances step from t. "gauss-seidel": the
+    instances step in source-before-target order, each input set just before its instance steps from the
+    newest output. ``progress(k, steps)`` is called after each communication step. Returns a structured
+    array with "time" and the recorded variables, units in ``dtype.metadata["units"]``. A doStep that fails
+    raises RuntimeError, or with ``stop_on_failure`` ends the run there: the rows up to the last good point
+    are returned and ``dtype.metadata["failure"]`` says what happened.
     """
     order = _order(scenario)
     slaves = {n: Slave(Path(paths[scenario.fmus[n].fmu]), n, dict(scenario.fmus[n].parameters)) for n in order}
     steps = int(round(t_stop / scenario.step))
     names = ["time", *scenario.record]
-    units = {"time": "s", **scenario.units}
-    rows = np.zeros(steps + 1, dtype=np.dtype([(n, float) for n in names], metadata={"units": units}))
+    meta = {"units": {"time": "s", **scenario.units}, "failure": None}
+    rows = np.zeros(steps + 1, dtype=np.dtype([(n, float) for n in names], metadata=meta))
     started = []
     try:
         ref = lambda r: _accessors(slaves[r.split(".")[0]], r.split(".")[1])
-        links = {n: [(ref(c.source)[0], ref(c.target)[1]) for c in scenario.connections
+        links = {n: [(_scaled(ref(c.source)[0], c.gain), ref(c.target)[1]) for c in scenario.connections
                      if c.target.split(".")[0] == n] for n in order}
         record = [ref(r)[0] for r in scenario.record]
         for n in order:
-            inputs = {c.target.split(".")[1]: ref(c.source)[0]() for c in scenario.connections
+            inputs = {c.target.split(".")[1]: c.gain * ref(c.source)[0]() for c in scenario.connections
                       if c.target.split(".")[0] == n and c.source.split(".")[0] in started}
             slaves[n].start(0.0, inputs)
             started.append(n)
@@ -98,22 +102,39 @@ def run_network(scenario: Scenario, paths: dict, t_stop: float) -> np.ndarray:
             rows[k] = (t, *(get() for get in record))
             if k == steps:
                 break
-            if scenario.ordering == "jacobi":
-                values = {n: [(put, get()) for get, put in links[n]] for n in order}
-                for n in order:
-                    for put, value in values[n]:
-                        put(value)
-                for n in order:
-                    _step(slaves[n], t, scenario.step)
-            else:
-                for n in order:
-                    for get, put in links[n]:
-                        put(get())
-                    _step(slaves[n], t, scenario.step)
+            try:
+                _communicate(scenario, order, slaves, links, t)
+            except RuntimeError as err:
+                if not stop_on_failure:
+                    raise
+                meta["failure"] = str(err)
+                return rows[: k + 1]
+            if progress is not None:
+                progress(k + 1, steps)
     finally:
         for n in started:
             slaves[n].stop()
     return rows
+
+
+def _scaled(get, gain: float):
+    return get if gain == 1.0 else (lambda: gain * get())
+
+
+def _communicate(scenario: Scenario, order: list[str], slaves: dict, links: dict, t: float) -> None:
+    """One communication step from t: exchange the connected values and step every instance."""
+    if scenario.ordering == "jacobi":
+        values = {n: [(put, get()) for get, put in links[n]] for n in order}
+        for n in order:
+            for put, value in values[n]:
+                put(value)
+        for n in order:
+            _step(slaves[n], t, scenario.step)
+    else:
+        for n in order:
+            for get, put in links[n]:
+                put(get())
+            _step(slaves[n], t, scenario.step)
 
 
 def _namespace(fmu: str, parameters: dict) -> SimpleNamespace:
@@ -121,34 +142,47 @@ def _namespace(fmu: str, parameters: dict) -> SimpleNamespace:
     return SimpleNamespace(**{**{name: var.start for name, var in fmu_table(fmu).items()}, **parameters})
 
 
+def _driver_law(instance):
+    """The closed-form law (``at(t)``) of a driver instance (CamProfile, RotorDrive), from its adapter."""
+    adapter = importlib.import_module(f"fmu.{FMU_ADAPTERS[instance.fmu]}")
+    p = _namespace(instance.fmu, instance.parameters)
+    return adapter.LAW(**{v.name: getattr(p, v.name) for v in adapter.TABLE if v.causality == "parameter"})
+
+
 def monolithic_reference(scenario: Scenario, times: np.ndarray) -> dict:
     """The recorded variables from fsm_core alone: the beam, built from the same parameters as the beam FMU
-    builds it (its ``_spec``), driven by the closed-form cam law as a function of time (no coupling)."""
+    builds it (its ``_spec``), driven by the closed-form law of the driver instance as a function of time
+    (no coupling; the base at rest without a driver)."""
     from fmu.beam_fmu import FiniteSegmentBeam
-    from fsm_core import CamProfile, discretise, simulate
+    from fsm_core import discretise, simulate
     from fsm_core.kinematics import BaseState
 
-    cam_i, beam_i = (next(i for i in scenario.fmus.values() if i.fmu == f) for f in ("CamProfile", "FiniteSegmentBeam"))
-    cam_p = _namespace("CamProfile", cam_i.parameters)
-    law = CamProfile(**{n: getattr(cam_p, n) for n, v in fmu_table("CamProfile").items() if v.causality == "parameter"})
+    beam_i = next(i for i in scenario.fmus.values() if i.fmu == "FiniteSegmentBeam")
+    driver = next((i for i in scenario.fmus.values() if i.fmu != "FiniteSegmentBeam"), None)
+    law = _driver_law(driver) if driver else None
+    wiring = [(MONOLITHIC_WIRING[c.target.split(".")[1]], c.source.split(".")[1], c.gain)
+              for c in scenario.connections]
     p = _namespace("FiniteSegmentBeam", beam_i.parameters)
 
     def base(t: float) -> BaseState:
-        c = law.at(t)
-        return BaseState(float(c.s), float(c.v), float(c.a))
+        if law is None:
+            return BaseState()
+        c = law.at(t)._asdict()
+        return BaseState(**{field: gain * float(c[out]) for field, out, gain in wiring})
 
     dt = float(times[1] - times[0]) if times.size > 1 else scenario.step
     rows = simulate(discretise(FiniteSegmentBeam._spec(p)), base, float(times[-1]), dt, integrator=p.integrator,
                     rtol=p.rtol, atol=p.atol, max_step=p.max_step or math.inf, step=p.step or None,
-                    rho_inf=p.rho_inf, input_interpolation=p.input_interpolation)
-    cam_rows = [law.at(float(t))._asdict() for t in times]
+                    rho_inf=p.rho_inf, input_interpolation=p.input_interpolation,
+                    release_force=(p.release_force_y, p.release_force_z))
+    driven = [law.at(float(t))._asdict() for t in times] if law else []
     out = {}
     for ref in scenario.reference.variables:
         instance, name = ref.split(".")
         if instance == beam_i.name and name in rows.dtype.names:
             out[ref] = rows[name]
-        elif instance == cam_i.name and name in cam_rows[0]:
-            out[ref] = np.array([float(c[name]) for c in cam_rows])
+        elif driver is not None and instance == driver.name and name in driven[0]:
+            out[ref] = np.array([float(c[name]) for c in driven])
     return out
 
 
@@ -186,22 +220,28 @@ def _label(ref: str, units: dict) -> str:
     return f"{ref} [{units[ref]}]" if units.get(ref) else ref
 
 
-def _plots(scenario: Scenario, rows: np.ndarray, reference: dict, folder: Path) -> list[str]:
+def _plots(scenario: Scenario, runs: list[tuple[str, np.ndarray, dict]], folder: Path) -> list[str]:
+    """One PNG per [[plots]] entry; ``runs`` holds (variant label, rows, reference), one per variant."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    units, files = rows.dtype.metadata["units"], []
+    files = []
     for k, plot in enumerate(scenario.plots):
         fig, ax = plt.subplots(figsize=(8, 4.5))
-        for ref in plot.y:
-            ax.plot(rows["time"] * 1e3, rows[ref], lw=0.9, label=_label(ref, units))
-            if ref in reference:
-                ax.plot(rows["time"] * 1e3, reference[ref], "k--", lw=0.7, label=f"{ref} (reference)")
-        found = sorted({units[ref] for ref in plot.y})
+        seconds = max(float(rows["time"][-1]) for _, rows, _ in runs) > 0.5
+        scale, unit = (1.0, "s") if seconds else (1e3, "ms")
+        for label, rows, reference in runs:
+            units = rows.dtype.metadata["units"]
+            for ref in plot.y:
+                name = _label(ref, units) + (f", {label}" if label else "")
+                ax.plot(rows["time"] * scale, rows[ref], lw=0.9, label=name)
+                if ref in reference:
+                    ax.plot(rows["time"] * scale, reference[ref], "k--", lw=0.7, label=f"{name} (reference)")
+        found = sorted({scenario.units[ref] for ref in plot.y})
         ax.set_ylabel(", ".join(plot.y) + (f" [{', '.join(u or '1' for u in found)}]"))
-        ax.set_xlabel("time t [ms]")
+        ax.set_xlabel(f"time t [{unit}]")
         ax.set_title(plot.title)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
         fig.tight_layout()
         name = f"{k + 1:02d}_{re.sub(r'[^a-z0-9]+', '_', plot.title.lower()).strip('_')}.png"
@@ -211,25 +251,50 @@ def _plots(scenario: Scenario, rows: np.ndarray, reference: dict, folder: Path) 
     return files
 
 
-def run(scenario, out: Path = Path("results"), short: bool = False, dist: Path = Path("dist"),
-        plot: bool = True) -> dict:
-    """Run a scenario (a path or a loaded :class:`Scenario`); write ``out/<name>/``; return the summary."""
-    start = time.perf_counter()
-    scenario = scenario if isinstance(scenario, Scenario) else load(scenario)
-    paths = {fmu: ensure_fmu(fmu, dist) for fmu in sorted({i.fmu for i in scenario.fmus.values()})}
-    built = time.perf_counter()
-    t_stop = scenario.stop(short)
-    rows = run_network(scenario, paths, t_stop)
-    coupled = time.perf_counter()
-    summary = {"scenario": scenario.name, "file": str(scenario.path), "description": scenario.description,
-               "short": short, "stop_time_s": t_stop, "step_s": scenario.step, "ordering": scenario.ordering,
-               "steps": int(rows.size - 1), "peaks": {}}
+def _peaks(scenario: Scenario, rows: np.ndarray) -> dict:
+    return {ref: {"unit": scenario.units[ref], "max": float(np.max(rows[ref])), "min": float(np.min(rows[ref])),
+                  "peak_abs": float(np.max(np.abs(rows[ref])))} for ref in scenario.record}
+
+
+def _windows(scenario: Scenario, rows: np.ndarray) -> dict:
+    """Per [[windows]] entry and recorded variable: half the peak-to-peak ("amplitude") and the largest
+    |value| over [start, stop]; a window beyond the end of the run is left out."""
+    out = {}
+    for w in scenario.windows:
+        inside = (rows["time"] >= w.start - 1e-12) & (rows["time"] <= w.stop + 1e-12)
+        if rows["time"][-1] < w.stop - 1e-12 or not inside.any():
+            continue
+        out[w.name] = {"start_s": w.start, "stop_s": w.stop, **{
+            ref: {"amplitude": float(np.ptp(rows[ref][inside]) / 2), "peak_abs": float(np.max(np.abs(rows[ref][inside])))}
+            for ref in scenario.record}}
+    return out
+
+
+def _events(scenario: Scenario, rows: np.ndarray, most: int = 20) -> dict:
+    """Per recorded Boolean variable: its first ``most`` changes, each with the time of the first sample
+    after it and the other recorded values at the sample before it (the state it changed from)."""
+    tables = {n: fmu_table(i.fmu) for n, i in scenario.fmus.items()}
+    out = {}
     for ref in scenario.record:
-        values = rows[ref]
-        summary["peaks"][ref] = {"unit": scenario.units[ref], "max": float(np.max(values)),
-                                 "min": float(np.min(values)), "peak_abs": float(np.max(np.abs(values)))}
+        instance, name = ref.split(".")
+        if tables[instance][name].kind != "Boolean":
+            continue
+        flips = np.flatnonzero(np.diff(rows[ref]) != 0)[:most]
+        out[ref] = [{"time_s": float(rows["time"][k + 1]), "to": bool(rows[ref][k + 1]),
+                     "before": {r: float(rows[r][k]) for r in scenario.record if r != ref}} for k in flips]
+    return out
+
+
+def _one(scenario: Scenario, paths: dict, t_stop: float, progress) -> tuple[np.ndarray, dict, dict]:
+    """Run one (variant of a) scenario: rows, reference values and its summary entry."""
+    start = time.perf_counter()
+    rows = run_network(scenario, paths, t_stop, progress, stop_on_failure=True)
+    coupled = time.perf_counter()
+    failure = rows.dtype.metadata["failure"]
+    summary = {"steps": int(rows.size - 1), "failure": failure, "peaks": _peaks(scenario, rows),
+               "windows": _windows(scenario, rows), "events": _events(scenario, rows)}
     reference = {}
-    if scenario.reference is not None:
+    if scenario.reference is not None and rows.size > 1:
         ref = scenario.reference
         get = monolithic_reference if ref.kind == "monolithic" else csv_reference
         reference = get(scenario, rows["time"])
@@ -238,13 +303,41 @@ def run(scenario, out: Path = Path("results"), short: bool = False, dist: Path =
         summary["reference"] = {"kind": ref.kind or "file", "file": str(ref.file) if ref.file else None,
                                 "tolerance": ref.tolerance, "error_relative_to_peak": errors,
                                 "not_compared": [v for v in ref.variables if v not in reference],
-                                "max_error": worst, "passed": bool(worst <= ref.tolerance)}
-    checked = time.perf_counter()
+                                "max_error": worst, "passed": bool(worst <= ref.tolerance and failure is None)}
+    summary["wall_time_s"] = {"cosimulation": coupled - start, "reference": time.perf_counter() - coupled}
+    return rows, reference, summary
+
+
+def run(scenario, out: Path = Path("results"), short: bool = False, dist: Path = Path("dist"),
+        plot: bool = True, progress=None) -> dict:
+    """Run a scenario (a path or a loaded :class:`Scenario`), once per variant; write ``out/<name>/``
+    (one CSV per variant); return the summary. ``progress(k, steps)`` is passed to :func:`run_network`."""
+    start = time.perf_counter()
+    scenario = scenario if isinstance(scenario, Scenario) else load(scenario)
+    paths = {fmu: ensure_fmu(fmu, dist) for fmu in sorted({i.fmu for i in scenario.fmus.values()})}
+    built = time.perf_counter()
+    t_stop = scenario.stop(short)
     folder = Path(out) / scenario.name
     folder.mkdir(parents=True, exist_ok=True)
-    write_csv(folder / f"{scenario.name}.csv", rows)
-    summary["plots"] = _plots(scenario, rows, reference, folder) if plot else []
-    summary["wall_time_s"] = {"build_or_check_fmus": built - start, "cosimulation": coupled - built,
-                              "reference": checked - coupled, "total": time.perf_counter() - start}
+    summary = {"scenario": scenario.name, "file": str(scenario.path), "description": scenario.description,
+               "short": short, "stop_time_s": t_stop, "step_s": scenario.step, "ordering": scenario.ordering}
+    runs, entries = [], []
+    for variant in scenario.variants or (None,):
+        one = scenario.variant(variant) if variant else scenario
+        rows, reference, entry = _one(one, paths, t_stop, progress)
+        label = variant.label if variant else ""
+        csv_name = f"{scenario.name}_{re.sub(r'[^A-Za-z0-9]+', '_', label).strip('_')}.csv" if variant \
+            else f"{scenario.name}.csv"
+        write_csv(folder / csv_name, rows)
+        entries.append({"label": label, "overrides": variant.overrides if variant else {}, "csv": csv_name, **entry})
+        runs.append((label, rows, reference))
+    if scenario.variants:
+        summary["variants"] = entries
+    else:
+        summary.update({k: v for k, v in entries[0].items() if k not in ("label", "overrides")})
+    checks = [e["reference"]["passed"] for e in entries if "reference" in e]
+    summary["reference_passed"] = all(checks) if checks else None
+    summary["plots"] = _plots(scenario, runs, folder) if plot else []
+    summary["wall_time_s_total"] = {"build_or_check_fmus": built - start, "total": time.perf_counter() - start}
     (folder / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary

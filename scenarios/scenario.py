@@ -19,6 +19,7 @@ Format (every key is listed here; any other key is an error)::
     [[connections]]
     from = "cam.s"                       # an output ...
     to = "beam.x_base"                   # ... to an input, both Real
+    gain = 1.0                           # optional: the input gets gain × output (a lever ratio, rad/m)
 
     [record]
     variables = ["beam.x_tip", "beam.v_tip"]
@@ -27,8 +28,18 @@ Format (every key is listed here; any other key is an error)::
     title = "Tip velocity"
     y = ["beam.v_tip"]                   # recorded variables
 
+    [variants]                           # optional: run the scenario once per column, zipped
+    labels = ["cv", "cycloidal"]         # optional, one per variant (default: the values)
+    "cam.rise_law" = ["constant_velocity", "cycloidal"]    # "instance.parameter" = one value per variant
+
+    [[windows]]                          # optional: amplitude and peak of each variable over [start, stop]
+    name = "high dwell"
+    start = 8e-3                         # [s]
+    stop = 10e-3                         # [s]
+
     [reference]                          # optional
-    kind = "monolithic"                  # fsm_core.simulate of the same beam driven by the closed-form cam law
+    kind = "monolithic"                  # fsm_core.simulate of the same beam driven by the closed-form law
+                                         # of its driver (CamProfile or RotorDrive), or at rest without one
     # file = "ref.csv"                   # ... or a CSV (header "name [unit]", first column time), relative path
     tolerance = 1e-3                     # largest |run - reference| / peak |reference|, per variable
     variables = ["beam.v_tip"]           # optional: which recorded variables to compare (default: all)
@@ -42,14 +53,14 @@ import importlib
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-__all__ = ["ScenarioError", "Scenario", "Instance", "Connection", "Plot", "Reference", "load", "parse",
-           "fmu_table", "ORDERINGS", "FMU_ADAPTERS", "MONOLITHIC_WIRING"]
+__all__ = ["ScenarioError", "Scenario", "Instance", "Connection", "Variant", "Window", "Plot", "Reference", "load",
+           "parse", "fmu_table", "ORDERINGS", "FMU_ADAPTERS", "MONOLITHIC_WIRING", "DRIVERS"]
 
 ORDERINGS = ("jacobi", "gauss-seidel")
-FMU_ADAPTERS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu"}     # as build_fmu.FMUS
+FMU_ADAPTERS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu"}     # as build_fmu.FMUS
 REFERENCE_KINDS = ("monolithic",)
 _PY_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
 _TYPE_WORDS = {"Real": "a number", "Integer": "an integer", "Boolean": "true or false", "String": "a string"}
@@ -71,6 +82,20 @@ class Instance:
 class Connection:
     source: str          # "instance.variable", an output
     target: str          # "instance.variable", an input
+    gain: float = 1.0    # the input gets gain × the output
+
+
+@dataclass(frozen=True)
+class Variant:
+    label: str
+    overrides: dict      # "instance.parameter" -> value
+
+
+@dataclass(frozen=True)
+class Window:
+    name: str
+    start: float         # [s]
+    stop: float          # [s]
 
 
 @dataclass(frozen=True)
@@ -102,10 +127,20 @@ class Scenario:
     plots: tuple[Plot, ...] = ()
     reference: Reference | None = None
     units: dict = field(default_factory=dict)      # "instance.variable" -> unit, for every recorded variable
+    variants: tuple[Variant, ...] = ()
+    windows: tuple[Window, ...] = ()
 
     def stop(self, short: bool = False) -> float:
         """Stop time [s] of the full run, or of the short (CI) run when ``short`` and one is given."""
         return self.short_stop_time if short and self.short_stop_time is not None else self.stop_time
+
+    def variant(self, v: Variant) -> "Scenario":
+        """This scenario with the parameters of variant ``v`` and no variants of its own."""
+        fmus = dict(self.fmus)
+        for ref, value in v.overrides.items():
+            instance, name = ref.split(".")
+            fmus[instance] = Instance(instance, fmus[instance].fmu, {**fmus[instance].parameters, name: value})
+        return replace(self, fmus=fmus, variants=())
 
 
 def fmu_table(fmu: str) -> dict:
@@ -192,17 +227,63 @@ def _instances(check: _Checker, data) -> tuple[dict, dict]:
         if not isinstance(parameters, dict):
             check.fail(f"{key}.parameters", parameters, "an inline table {name = value, ...}")
         for pname, value in parameters.items():
-            var = tables[fmu].get(pname)
-            if var is None or var.causality != "parameter":
-                names = [v.name for v in tables[fmu].values() if v.causality == "parameter"]
-                check.fail(f"{key}.parameters.{pname}", value, f"a parameter of {fmu} ({', '.join(names)})")
-            kinds = _PY_TYPES[var.kind]
-            if not isinstance(value, kinds) or (var.kind != "Boolean" and isinstance(value, bool)):
-                check.fail(f"{key}.parameters.{pname}", value, f"{_TYPE_WORDS[var.kind]} ({var.kind} {pname})")
-            if var.kind == "Real" and not math.isfinite(value):
-                check.fail(f"{key}.parameters.{pname}", value, "a finite number")
+            _parameter(check, f"{key}.parameters.{pname}", tables[fmu], fmu, pname, value)
         fmus[name] = Instance(name, fmu, dict(parameters))
     return fmus, tables
+
+
+def _parameter(check: _Checker, key: str, table: dict, fmu: str, name: str, value) -> None:
+    """``value`` checked to suit parameter ``name`` of ``fmu`` (its TABLE is ``table``)."""
+    var = table.get(name)
+    if var is None or var.causality != "parameter":
+        names = [v.name for v in table.values() if v.causality == "parameter"]
+        check.fail(key, value, f"a parameter of {fmu} ({', '.join(names)})")
+    if not isinstance(value, _PY_TYPES[var.kind]) or (var.kind != "Boolean" and isinstance(value, bool)):
+        check.fail(key, value, f"{_TYPE_WORDS[var.kind]} ({var.kind} {name})")
+    if var.kind == "Real" and not math.isfinite(value):
+        check.fail(key, value, "a finite number")
+
+
+def _variants(check: _Checker, data, fmus: dict, tables: dict) -> tuple[Variant, ...]:
+    """[variants]: "instance.parameter" = [one value per variant], zipped; optional labels."""
+    check.table(data, "variants", tuple(data) if isinstance(data, dict) else ())
+    columns = {k: v for k, v in data.items() if k != "labels"}
+    if not columns:
+        check.fail("variants", _MISSING, 'at least one "instance.parameter" = [values] entry')
+    count = None
+    for ref, values in columns.items():
+        key = f"variants.{ref}"
+        if not isinstance(values, list) or not values or (count is not None and len(values) != count):
+            check.fail(key, values, "a non-empty list" + (f" of {count} values, as the first" if count else ""))
+        count = len(values)
+        if ref.count(".") != 1 or ref.split(".")[0] not in fmus:
+            check.fail(key, _MISSING, f'a key "instance.parameter" with an instance under [fmus] ({", ".join(fmus)})')
+        instance, name = ref.split(".")
+        for k, value in enumerate(values):
+            _parameter(check, f"{key}[{k}]", tables[fmus[instance].fmu], fmus[instance].fmu, name, value)
+    labels = data.get("labels", [" ".join(str(v[k]) for v in columns.values()) for k in range(count)])
+    if not isinstance(labels, list) or len(labels) != count or not all(isinstance(x, str) for x in labels) \
+            or len(set(labels)) != count:
+        check.fail("variants.labels", labels, f"a list of {count} distinct strings, one per variant")
+    return tuple(Variant(label, {ref: values[k] for ref, values in columns.items()})
+                 for k, label in enumerate(labels))
+
+
+def _windows(check: _Checker, data) -> tuple[Window, ...]:
+    if not isinstance(data, list):
+        check.fail("windows", data, "an array of tables [[windows]]")
+    out = []
+    for k, body in enumerate(data):
+        key = f"windows[{k}]"
+        check.table(body, key, ("name", "start", "stop"), ("name", "start", "stop"))
+        start = body["start"]
+        if isinstance(start, bool) or not isinstance(start, (int, float)) or not 0 <= start < math.inf:
+            check.fail(f"{key}.start", start, "a finite number >= 0 [s]")
+        stop = check.positive(body, key, "stop")
+        if stop <= start:
+            check.fail(f"{key}.stop", stop, f"a time after start = {start!r} s")
+        out.append(Window(check.string(body, key, "name"), float(start), stop))
+    return tuple(out)
 
 
 def _connections(check: _Checker, data, fmus: dict, tables: dict) -> tuple[Connection, ...]:
@@ -211,7 +292,7 @@ def _connections(check: _Checker, data, fmus: dict, tables: dict) -> tuple[Conne
     out, targets = [], set()
     for k, body in enumerate(data):
         key = f"connections[{k}]"
-        check.table(body, key, ("from", "to"), ("from", "to"))
+        check.table(body, key, ("from", "to", "gain"), ("from", "to"))
         src = _variable(check, f"{key}.from", body["from"], fmus, tables, "output")
         dst = _variable(check, f"{key}.to", body["to"], fmus, tables, "input")
         if src.kind != dst.kind:
@@ -219,26 +300,33 @@ def _connections(check: _Checker, data, fmus: dict, tables: dict) -> tuple[Conne
         if body["to"] in targets:
             check.fail(f"{key}.to", body["to"], "an input that no other connection drives")
         targets.add(body["to"])
-        out.append(Connection(body["from"], body["to"]))
+        gain = body.get("gain", 1.0)
+        if isinstance(gain, bool) or not isinstance(gain, (int, float)) or not math.isfinite(gain) \
+                or (gain != 1.0 and src.kind != "Real"):
+            check.fail(f"{key}.gain", gain, "a finite number (and 1 unless both ends are Real)")
+        out.append(Connection(body["from"], body["to"], float(gain)))
     return tuple(out)
 
 
-#: the wiring a monolithic reference reproduces: beam input <- cam output
-MONOLITHIC_WIRING = {"x_base": "s", "v_base": "v", "a_base": "a"}
+#: beam inputs a monolithic reference can drive, as BaseState fields
+MONOLITHIC_WIRING = {"x_base": "x", "v_base": "v", "a_base": "a", "phi_base": "phi", "omega_base": "omega",
+                     "alpha_base": "alpha"}
+DRIVERS = ("CamProfile", "RotorDrive")          # FMUs whose outputs are a closed-form law of time
 
 
 def _monolithic(check: _Checker, fmus: dict, connections: tuple[Connection, ...]) -> None:
-    """A monolithic reference needs one cam driving one beam through cam.s/v/a -> beam.x_base/v_base/a_base."""
+    """A monolithic reference needs one beam and at most one driver (a cam or a rotor drive), every
+    connection going from the driver to the beam's base inputs."""
     kinds = sorted(i.fmu for i in fmus.values())
-    if kinds != ["CamProfile", "FiniteSegmentBeam"]:
-        check.fail("reference.kind", "monolithic", "one CamProfile and one FiniteSegmentBeam instance under "
-                                                   f"[fmus] for a monolithic reference, not {kinds}")
-    cam, beam = (next(i.name for i in fmus.values() if i.fmu == f) for f in ("CamProfile", "FiniteSegmentBeam"))
-    wired = {c.target: c.source for c in connections}
-    want = {f"{beam}.{inp}": f"{cam}.{out}" for inp, out in MONOLITHIC_WIRING.items()}
-    if wired != want:
-        check.fail("reference.kind", "monolithic", f"connections that are exactly {want} (the cam law drives "
-                                                   f"the base in the monolithic run), not {wired}")
+    drivers = [k for k in kinds if k in DRIVERS]
+    if kinds.count("FiniteSegmentBeam") != 1 or len(drivers) > 1 or len(kinds) != 1 + len(drivers):
+        check.fail("reference.kind", "monolithic", "one FiniteSegmentBeam and at most one of "
+                                                   f"{', '.join(DRIVERS)} under [fmus], not {kinds}")
+    beam = next(i.name for i in fmus.values() if i.fmu == "FiniteSegmentBeam")
+    for c in connections:
+        if c.source.split(".")[0] == beam or c.target.split(".")[1] not in MONOLITHIC_WIRING:
+            check.fail("reference.kind", "monolithic", f"connections from the driver to {beam}'s base inputs "
+                                                       f"({', '.join(MONOLITHIC_WIRING)}), not {c.source} -> {c.target}")
 
 
 def _reference(check: _Checker, data, record: tuple[str, ...], fmus: dict,
@@ -278,7 +366,7 @@ def _plots(check: _Checker, data, record: tuple[str, ...]) -> tuple[Plot, ...]:
 def parse(data: dict, path: Path) -> Scenario:
     """A Scenario from parsed TOML ``data``; ``path`` names the file in messages and anchors relative paths."""
     check = _Checker(Path(path))
-    check.table(data, "", ("scenario", "fmus", "connections", "record", "plots", "reference"),
+    check.table(data, "", ("scenario", "fmus", "connections", "record", "plots", "reference", "variants", "windows"),
                 ("scenario", "fmus", "record"))
     head = check.table(data["scenario"], "scenario",
                        ("name", "description", "stop_time", "step", "ordering", "short_stop_time"),
@@ -309,8 +397,9 @@ def parse(data: dict, path: Path) -> Scenario:
         units[ref] = var.unit
     plots = _plots(check, data.get("plots", []), record)
     reference = _reference(check, data["reference"], record, fmus, connections) if "reference" in data else None
+    variants = _variants(check, data["variants"], fmus, tables) if "variants" in data else ()
     return Scenario(Path(path), name, description, stop_time, step, ordering, short, fmus, connections, record,
-                    plots, reference, units)
+                    plots, reference, units, variants, _windows(check, data.get("windows", [])))
 
 
 def load(path) -> Scenario:

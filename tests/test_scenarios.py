@@ -46,7 +46,7 @@ def test_scenario_runs_and_matches_its_reference(path, dist, tmp_path):
     assert header[0] == "time [s]" and "beam.v_tip [m/s]" in header
     assert len(summary["plots"]) == len(scenario.plots)
     assert all((folder / name).stat().st_size > 0 for name in summary["plots"])
-    assert set(summary["peaks"]) == set(scenario.record) and summary["wall_time_s"]["total"] > 0
+    assert set(summary["peaks"]) == set(scenario.record) and summary["wall_time_s_total"]["total"] > 0
     if path == PAPER:       # the rod at rest under 2 N is struck at 2 m/s: the continuum base force is EA/c * 2 m/s,
         sect = discretise(BeamSpec()).sectional      # and the first rigid segment, struck, overshoots it
         impact = sect.EA / np.sqrt(sect.EA / sect.rhoA) * 2.0
@@ -116,8 +116,18 @@ BAD = {
                                        "record.variables"),
     "step not dividing the stop time": (("step = 1e-6", "step = 3e-7"), "scenario.stop_time", "whole number"),
     "bad ordering": (('ordering = "jacobi"', 'ordering = "random"'), "scenario.ordering", "'gauss-seidel'"),
-    "monolithic without its wiring": (('to = "beam.a_base"', 'to = "beam.alpha_base"'), "reference.kind",
-                                      "connections that are exactly"),
+    "monolithic without its wiring": (('from = "cam.a"', 'from = "beam.a_tip"'), "reference.kind",
+                                      "connections from the driver to beam's base inputs"),
+    "gain on a Boolean": (('to = "beam.a_base"', 'to = "beam.a_base"\ngain = "2"'), "connections[2].gain",
+                          "a finite number"),
+    "variants of unequal length": (("[record]", '[variants]\n"beam.n_segments" = [5, 10]\n"beam.tip_force" = [1.0]\n'
+                                   "[record]"), "variants.beam.tip_force", "a non-empty list of 2 values"),
+    "variant of an unknown parameter": (("[record]", '[variants]\n"beam.segments" = [5]\n[record]'),
+                                        "variants.beam.segments[0]", "a parameter of FiniteSegmentBeam"),
+    "variant value of a wrong type": (("[record]", '[variants]\n"beam.n_segments" = [5.5]\n[record]'),
+                                      "variants.beam.n_segments[0]", "an integer"),
+    "window ending before it starts": (("[record]", '[[windows]]\nname = "w"\nstart = 2e-4\nstop = 1e-4\n[record]'),
+                                       "windows[0].stop", "a time after start"),
     "missing reference file": (('kind = "monolithic"', 'file = "nowhere.csv"'), "reference.file", "an existing CSV"),
 }
 
