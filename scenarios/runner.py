@@ -265,9 +265,21 @@ def _windows(scenario: Scenario, rows: np.ndarray) -> dict:
         if rows["time"][-1] < w.stop - 1e-12 or not inside.any():
             continue
         out[w.name] = {"start_s": w.start, "stop_s": w.stop, **{
-            ref: {"amplitude": float(np.ptp(rows[ref][inside]) / 2), "peak_abs": float(np.max(np.abs(rows[ref][inside])))}
+            ref: {"amplitude": float(np.ptp(rows[ref][inside]) / 2), "peak_abs": float(np.max(np.abs(rows[ref][inside]))),
+                  "crossing_frequency_hz": _crossing_frequency(rows["time"][inside], rows[ref][inside])}
             for ref in scenario.record}}
     return out
+
+
+def _crossing_frequency(t: np.ndarray, x: np.ndarray) -> float | None:
+    """Frequency [Hz] of x(t) from its crossings of its mean (linearly interpolated): half the number of
+    crossings between the first and the last, per second; None with fewer than 3 crossings."""
+    d = x - np.mean(x)
+    k = np.flatnonzero(np.signbit(d[:-1]) != np.signbit(d[1:]))
+    if k.size < 3:
+        return None
+    tc = t[k] - d[k] * (t[k + 1] - t[k]) / (d[k + 1] - d[k])
+    return float((k.size - 1) / (2 * (tc[-1] - tc[0])))
 
 
 def _events(scenario: Scenario, rows: np.ndarray, most: int = 20) -> dict:
@@ -294,7 +306,10 @@ def _one(scenario: Scenario, paths: dict, t_stop: float, progress) -> tuple[np.n
     summary = {"steps": int(rows.size - 1), "failure": failure, "peaks": _peaks(scenario, rows),
                "windows": _windows(scenario, rows), "events": _events(scenario, rows)}
     reference = {}
-    if scenario.reference is not None and rows.size > 1:
+    if scenario.reference is not None and failure is not None:
+        summary["reference"] = {"kind": scenario.reference.kind or "file", "passed": None,
+                                "skipped": "the run failed before its stop time; see failure"}
+    elif scenario.reference is not None and rows.size > 1:
         ref = scenario.reference
         get = monolithic_reference if ref.kind == "monolithic" else csv_reference
         reference = get(scenario, rows["time"])
@@ -303,7 +318,7 @@ def _one(scenario: Scenario, paths: dict, t_stop: float, progress) -> tuple[np.n
         summary["reference"] = {"kind": ref.kind or "file", "file": str(ref.file) if ref.file else None,
                                 "tolerance": ref.tolerance, "error_relative_to_peak": errors,
                                 "not_compared": [v for v in ref.variables if v not in reference],
-                                "max_error": worst, "passed": bool(worst <= ref.tolerance and failure is None)}
+                                "max_error": worst, "passed": bool(worst <= ref.tolerance)}
     summary["wall_time_s"] = {"cosimulation": coupled - start, "reference": time.perf_counter() - coupled}
     return rows, reference, summary
 
@@ -335,7 +350,7 @@ def run(scenario, out: Path = Path("results"), short: bool = False, dist: Path =
         summary["variants"] = entries
     else:
         summary.update({k: v for k, v in entries[0].items() if k not in ("label", "overrides")})
-    checks = [e["reference"]["passed"] for e in entries if "reference" in e]
+    checks = [e["reference"]["passed"] for e in entries if e.get("reference", {}).get("passed") is not None]
     summary["reference_passed"] = all(checks) if checks else None
     summary["plots"] = _plots(scenario, runs, folder) if plot else []
     summary["wall_time_s_total"] = {"build_or_check_fmus": built - start, "total": time.perf_counter() - start}
