@@ -26,7 +26,8 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-__all__ = ["Var", "LawSlave", "register", "known_references", "log_error", "out_of_range", "bad_step", "state_to_bytes", "state_from_bytes", "STATE_FORMAT"]
+__all__ = ["Var", "LawSlave", "register", "known_references", "log_error", "out_of_range", "bad_step",
+           "state_to_bytes", "state_from_bytes", "STATE_FORMAT"]
 
 # A C host that loads libpython can abort at exit inside OpenBLAS's worker threads; one thread avoids it.
 # It must be set before numpy is first imported, and the adapters import this module before fsm_core.

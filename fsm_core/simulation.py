@@ -117,7 +117,9 @@ class Simulation:
         self._cache = None
         out = self.outputs()
         self._tip0 = out.r_tip.copy()
-        self._guard = EnergyGuard.start(model, _energy(out), out.power_base, piece(t0))
+        # the exact modal update cannot diverge: no guard, and no full evaluation per step for it
+        self._guard = None if integrator in LINEAR_METHODS else \
+            EnergyGuard.start(model, _energy(out), out.power_base, piece(t0))
 
     def _initial_state(self, t0: float, b: BaseState, initial: str,
                        release_force: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -196,9 +198,10 @@ class Simulation:
             self._stepper.step_to(t)
         finally:
             self.system.budget = None
-        out = self.outputs()
-        self._guard = self._guard.advance(self.t - t_start, _energy(out), out.power_base,
-                                          self.system.base(self.t), self.t)
+        if self._guard is not None:
+            out = self.outputs()
+            self._guard = self._guard.advance(self.t - t_start, _energy(out), out.power_base,
+                                              self.system.base(self.t), self.t)
 
     def outputs(self) -> Outputs:
         """Observables of the current state (kept until the state or the base changes)."""
@@ -266,7 +269,8 @@ class Simulation:
         return io.seal({"format": SIMULATION_FORMAT, "version": io.VERSION, "model": _fingerprint(self.model),
                         "input_interpolation": self.input_interpolation, "samples": _samples_digest(self._samples),
                         "sample": self._sample, "base": base, "tip0": io.encode(self._tip0),
-                        "guard": io.encode(np.array(self._guard.as_list())), "stepper": self._stepper.state_dict()}, nested=("stepper",))
+                        "guard": None if self._guard is None else io.encode(np.array(self._guard.as_list())),
+                        "stepper": self._stepper.state_dict()}, nested=("stepper",))
 
     def load_state_dict(self, d) -> None:
         """Continue from a :meth:`state_dict` (possibly of another instance, in another process).
@@ -292,7 +296,7 @@ class Simulation:
         require(d["sample"] == sample, f"{w}.sample", d["sample"], "it must be -1 without a SampledBase")
         piece = self._samples.piece(sample) if d["base"] is None and n else _piece(d["base"], f"{w}.base")
         tip0 = io.array(d["tip0"], f"{w}.tip0", (3,))
-        guard = self._guard.with_list(io.array(d["guard"], f"{w}.guard", (4,)))
+        guard = self._guard and self._guard.with_list(io.array(d["guard"], f"{w}.guard", (4,)))
         old = self.system.base
         self.system.base = piece                     # the stepper's fresh solver evaluates the rhs
         try:

@@ -7,6 +7,10 @@
     fsm-beam list           the scenario files in scenarios/, one line each
     fsm-beam export-ssp scenarios/X.toml [--out FILE.ssp] [--dist dist]
                             the scenario's coupled system as an SSP 1.0 archive (SystemStructure.ssd + FMUs)
+    fsm-beam sweep scenarios/sweeps/X.toml [--scheduler tcp://host:8786] [--workers N]
+                            a parameter sweep on Dask (a local cluster, or a running one): results.csv
+    fsm-beam bench [--quick]
+                            speed against MuJoCo and Exudyn (if installed), FMU overhead: results/bench/
 """
 
 from __future__ import annotations
@@ -41,6 +45,10 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("list", help="the scenario files in scenarios/, one line each")
     from .ssp import add_parser as ssp_parser
     ssp_parser(sub)
+    from .sweep import add_parser as sweep_parser
+    sweep_parser(sub)
+    from .bench import add_parser as bench_parser
+    bench_parser(sub)
     args = parser.parse_args(argv)
     if args.command == "run":
         return _run(args)
@@ -49,6 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "export-ssp":
         from .ssp import main as ssp_main
         return ssp_main(args)
+    if args.command == "sweep":
+        from .sweep import main as sweep_main
+        return sweep_main(args)
+    if args.command == "bench":
+        from .bench import main as bench_main
+        return bench_main(args)
     if args.core:
         from .paper_core import run_paper_case
         summary = run_paper_case(args.out, tuple(args.segments), args.integrator, args.rtol, not args.no_plot)

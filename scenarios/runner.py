@@ -95,7 +95,11 @@ def run_network(scenario: Scenario, paths: dict, t_stop: float, progress=None, s
         for n in order:
             inputs = {c.target.split(".")[1]: c.gain * ref(c.source)[0]() for c in scenario.connections
                       if c.target.split(".")[0] == n and c.source.split(".")[0] in started}
-            slaves[n].start(0.0, inputs)
+            try:
+                slaves[n].start(0.0, inputs)
+            except Exception as err:
+                log = "; ".join(text for _, _, text in slaves[n].messages[-3:])
+                raise RuntimeError(f"instance {n!r}: initialization failed ({err}): {log}") from None
             started.append(n)
         for k in range(steps + 1):
             t = k * scenario.step
@@ -265,21 +269,29 @@ def _windows(scenario: Scenario, rows: np.ndarray) -> dict:
         if rows["time"][-1] < w.stop - 1e-12 or not inside.any():
             continue
         out[w.name] = {"start_s": w.start, "stop_s": w.stop, **{
-            ref: {"amplitude": float(np.ptp(rows[ref][inside]) / 2), "peak_abs": float(np.max(np.abs(rows[ref][inside]))),
-                  "crossing_frequency_hz": _crossing_frequency(rows["time"][inside], rows[ref][inside])}
+            ref: {"amplitude": float(np.ptp(rows[ref][inside]) / 2),
+                  "peak_abs": float(np.max(np.abs(rows[ref][inside]))),
+                  "frequency_hz": _frequency(rows["time"][inside], rows[ref][inside])}
             for ref in scenario.record}}
     return out
 
 
-def _crossing_frequency(t: np.ndarray, x: np.ndarray) -> float | None:
-    """Frequency [Hz] of x(t) from its crossings of its mean (linearly interpolated): half the number of
-    crossings between the first and the last, per second; None with fewer than 3 crossings."""
+def _frequency(t: np.ndarray, x: np.ndarray) -> float | None:
+    """Dominant frequency [Hz] of x(t): a least-squares fit of C + A cos 2πft + B sin 2πft, started from
+    the count of crossings of the mean (linearly interpolated); None with fewer than 3 crossings."""
+    import scipy.optimize
     d = x - np.mean(x)
     k = np.flatnonzero(np.signbit(d[:-1]) != np.signbit(d[1:]))
     if k.size < 3:
         return None
     tc = t[k] - d[k] * (t[k + 1] - t[k]) / (d[k + 1] - d[k])
-    return float((k.size - 1) / (2 * (tc[-1] - tc[0])))
+    f0 = (k.size - 1) / (2 * (tc[-1] - tc[0]))
+    model = lambda tt, f, c, a, b: c + a * np.cos(2 * np.pi * f * tt) + b * np.sin(2 * np.pi * f * tt)
+    try:
+        (f, *_), _ = scipy.optimize.curve_fit(model, t, x, p0=(f0, np.mean(x), np.ptp(x) / 2, 0.0))
+    except (RuntimeError, ValueError):
+        return float(f0)
+    return float(abs(f))
 
 
 def _events(scenario: Scenario, rows: np.ndarray, most: int = 20) -> dict:

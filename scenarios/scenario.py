@@ -60,7 +60,7 @@ __all__ = ["ScenarioError", "Scenario", "Instance", "Connection", "Variant", "Wi
            "parse", "fmu_table", "ORDERINGS", "FMU_ADAPTERS", "MONOLITHIC_WIRING", "DRIVERS"]
 
 ORDERINGS = ("jacobi", "gauss-seidel")
-FMU_ADAPTERS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu"}     # as build_fmu.FMUS
+FMU_ADAPTERS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu"}  # = build_fmu.FMUS
 REFERENCE_KINDS = ("monolithic",)
 _PY_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
 _TYPE_WORDS = {"Real": "a number", "Integer": "an integer", "Boolean": "true or false", "String": "a string"}
@@ -325,8 +325,9 @@ def _monolithic(check: _Checker, fmus: dict, connections: tuple[Connection, ...]
     beam = next(i.name for i in fmus.values() if i.fmu == "FiniteSegmentBeam")
     for c in connections:
         if c.source.split(".")[0] == beam or c.target.split(".")[1] not in MONOLITHIC_WIRING:
-            check.fail("reference.kind", "monolithic", f"connections from the driver to {beam}'s base inputs "
-                                                       f"({', '.join(MONOLITHIC_WIRING)}), not {c.source} -> {c.target}")
+            check.fail("reference.kind", "monolithic",
+                       f"connections from the driver to {beam}'s base inputs ({', '.join(MONOLITHIC_WIRING)}), "
+                       f"not {c.source} -> {c.target}")
 
 
 def _reference(check: _Checker, data, record: tuple[str, ...], fmus: dict,

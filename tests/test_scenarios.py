@@ -23,36 +23,96 @@ PAPER = next(p for p in SCENARIOS if p.name == "paper_cam_follower.toml")
 @pytest.fixture(scope="module")
 def dist(tmp_path_factory):
     dest = tmp_path_factory.mktemp("dist")
-    for model in ("FiniteSegmentBeam", "CamProfile"):
+    for model in ("FiniteSegmentBeam", "CamProfile", "RotorDrive"):
         ensure_fmu(model, dest)
     return dest
 
 
+REQUIRED = {"paper_cam_follower", "cam_cycloidal", "cam_jump", "cam_laws", "rocker_arm", "spinup", "spinup_krb",
+            "cantilever"}
+
+
 def test_the_scenarios_folder_has_the_required_files():
-    assert {"paper_cam_follower.toml", "cam_cycloidal.toml"} <= {p.name for p in SCENARIOS}
+    assert REQUIRED <= {p.stem for p in SCENARIOS}
+
+
+_SUMMARIES: dict = {}
+
+
+def short_run(path: Path, dist: Path, out: Path) -> dict:
+    """The short version through the CLI (exit code 0: every reference met), its summary cached per file."""
+    if path not in _SUMMARIES:
+        assert main(["run", str(path), "--out", str(out), "--short", "--dist", str(dist)]) == 0
+        _SUMMARIES[path] = json.loads((out / load(path).name / "summary.json").read_text()), out / load(path).name
+    return _SUMMARIES[path]
+
+
+def entries(summary: dict) -> list[dict]:
+    """One summary entry per variant (the summary itself without variants)."""
+    return summary.get("variants", [summary])
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
-def test_scenario_runs_and_matches_its_reference(path, dist, tmp_path):
-    assert main(["run", str(path), "--out", str(tmp_path), "--short", "--dist", str(dist)]) == 0
+def test_scenario_runs_and_matches_its_reference(path, dist, tmp_path_factory):
+    summary, folder = short_run(path, dist, tmp_path_factory.mktemp(path.stem))
     scenario = load(path)
-    folder = tmp_path / scenario.name
-    summary = json.loads((folder / "summary.json").read_text())
-    assert summary["reference"]["passed"], summary["reference"]
-    assert summary["reference"]["not_compared"] == []
-    assert summary["steps"] == round(scenario.short_stop_time / scenario.step)
-    with (folder / f"{scenario.name}.csv").open() as f:
-        header = next(csv.reader(f))
-    assert header[0] == "time [s]" and "beam.v_tip [m/s]" in header
+    assert len(entries(summary)) == max(1, len(scenario.variants))
+    for entry in entries(summary):
+        assert entry["failure"] is None
+        if scenario.reference is not None:
+            assert entry["reference"]["passed"], entry["reference"]
+            assert entry["reference"]["not_compared"] == []
+        assert entry["steps"] == round(scenario.short_stop_time / scenario.step)
+        assert set(entry["peaks"]) == set(scenario.record)
+        with (folder / entry.get("csv", f"{scenario.name}.csv")).open() as f:
+            header = next(csv.reader(f))
+        assert header[0] == "time [s]" and len(header) == 1 + len(scenario.record)
     assert len(summary["plots"]) == len(scenario.plots)
     assert all((folder / name).stat().st_size > 0 for name in summary["plots"])
-    assert set(summary["peaks"]) == set(scenario.record) and summary["wall_time_s_total"]["total"] > 0
+    assert summary["wall_time_s_total"]["total"] > 0
     if path == PAPER:       # the rod at rest under 2 N is struck at 2 m/s: the continuum base force is EA/c * 2 m/s,
         sect = discretise(BeamSpec()).sectional      # and the first rigid segment, struck, overshoots it
         impact = sect.EA / np.sqrt(sect.EA / sect.rhoA) * 2.0
         assert summary["peaks"]["beam.F_base"]["min"] == pytest.approx(2.0)
         assert impact < summary["peaks"]["beam.F_base"]["max"] < 2.0 * impact
         assert summary["peaks"]["cam.v"]["max"] == pytest.approx(2.0)
+
+
+def _scenario_path(stem: str) -> Path:
+    return next(p for p in SCENARIOS if p.stem == stem)
+
+
+def test_cam_jump_follower_leaves_the_cam_at_2L_over_c(dist, tmp_path_factory):
+    """Closed form (d'Alembert): the strike's compression wave returns to the cam face as tension at 2L/c;
+    a cam cannot pull, so the follower leaves there whatever the speed, unless the return-spring preload
+    exceeds EA v0 / c (3.2 kN per m/s of cam speed; here 200 N). The prescribed model never leaves."""
+    path = _scenario_path("cam_jump")
+    summary, _ = short_run(path, dist, tmp_path_factory.mktemp("cam_jump"))
+    sect = discretise(BeamSpec()).sectional
+    two_l_over_c = 2.0 / np.sqrt(sect.EA / sect.rhoA)
+    for entry in entries(summary):
+        events = entry["events"]["beam.in_contact"]
+        if entry["overrides"]["beam.support"] == "prescribed":
+            assert events == []
+            continue
+        v0 = entry["overrides"]["cam.omega"] * 0.02 / np.pi
+        assert 200.0 < sect.EA / np.sqrt(sect.EA / sect.rhoA) * v0
+        first = events[0]                  # the discrete chain's wave front is smeared over about one
+        assert first["to"] is False        # segment's transit time l/c, the continuum's is sharp
+        assert two_l_over_c < first["time_s"] < two_l_over_c * (1 + 1 / 10)   # + 2 l/c
+
+
+def test_cantilever_rings_at_the_euler_bernoulli_frequency(dist, tmp_path_factory):
+    """The released rod's tip oscillates at f1 of Euler–Bernoulli theory, within the N = 20 model's -0.12 %
+    (and shear, -0.01 % here) plus the fit's resolution over the short run's 1.8 periods."""
+    from fsm_core.reference import euler_bernoulli_frequencies
+    path = _scenario_path("cantilever")
+    summary, _ = short_run(path, dist, tmp_path_factory.mktemp("cantilever"))
+    sect = discretise(BeamSpec()).sectional
+    f1 = euler_bernoulli_frequencies(1.0, sect.EI_z, sect.rhoA, 1)[0] / (2 * np.pi)
+    window = summary["windows"]["first periods"]
+    assert window["beam.w_tip_y"]["frequency_hz"] == pytest.approx(f1, rel=3e-3)
+    assert window["beam.w_tip_y"]["amplitude"] == pytest.approx(0.010, rel=0.02)     # released from 10 mm
 
 
 @pytest.mark.parametrize("ordering", ["jacobi", "gauss-seidel"])
