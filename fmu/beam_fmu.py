@@ -34,6 +34,10 @@ TABLE = (
     Var("rhoA", "Real", P, 0.0, "kg/m", "mass per length override; 0 derives it", 0.0),
     Var("rhoI", "Real", P, 0.0, "kg.m", "rotary inertia per length override; 0 derives it", 0.0),
     Var("n_segments", "Integer", P, 10, "", "number of rigid segments N", 1, 10000),
+    Var("auto_segments", "Boolean", P, False, "", "choose n_segments: the fewest whose estimated relative error on "
+        "the first size_modes frequencies of each family is <= size_target (n_segments is then ignored)"),
+    Var("size_target", "Real", P, 1e-3, "1", "relative frequency error allowed with auto_segments", 0.0, 1.0),
+    Var("size_modes", "Integer", P, 3, "", "modes per family that size_target applies to", 1, 20),
     Var("dofs", "String", P, "auto", "", "joint DOF set: auto, axial, planar or spatial"),
     Var("rotations", "String", P, "exact", "", "exact finite rotations, or linear (paper eq. 3)"),
     Var("placement", "String", P, "centroid", "", "spring placement: centroid (O(1/N^2)) or huston"),
@@ -83,6 +87,9 @@ TABLE = (
         "(0 with support=prescribed)"),
     Var("contact_gap_rate", "Real", O, 0.0, "m/s", "rate of contact_gap; < 0 closing, at re-contact the "
         "impact velocity"),
+    Var("n_segments_used", "Integer", O, 10, "", "number of segments N of the model (auto_segments: the chosen N)"),
+    Var("error_estimate", "Real", O, -1.0, "1", "estimated relative error of the first size_modes frequencies "
+        "(Richardson in N) with auto_segments; -1 when n_segments was given"),
     Var("energy_kinetic", "Real", O, 0.0, "J", "kinetic energy of the beam"),
     Var("energy_strain", "Real", O, 0.0, "J", "strain energy of the joint springs"),
 )
@@ -115,7 +122,9 @@ class FiniteSegmentBeam(Fmi2Slave):
         section = Section(self.section, self.diameter, self.inner_diameter, self.width, self.height)
         material = Material(self.youngs_modulus, self.poisson_ratio, self.density)
         return BeamSpec(
-            length=self.length, section=section, material=material, n_segments=self.n_segments,
+            length=self.length, section=section, material=material,
+            n_segments="auto" if self.auto_segments else self.n_segments,
+            size_target=self.size_target, size_modes=self.size_modes,
             dofs=self.dofs, rotations=self.rotations, placement=self.placement,
             damping_ratio=self.damping_ratio, tip_mass=self.tip_mass, tip_force=self.tip_force,
             gravity=(self.gravity_x, self.gravity_y, self.gravity_z), support=self.support,
@@ -138,6 +147,9 @@ class FiniteSegmentBeam(Fmi2Slave):
             raise FsmError(bad)
         self._sim = self._build()
         self._sim.set_input(*(getattr(self, name) for name in INPUTS))
+        sizing = self._sim.model.sizing
+        self.n_segments_used = self._sim.model.N
+        self.error_estimate = -1.0 if sizing is None else float(sizing.error_estimate)
         self._copy_outputs()
 
     def _copy_outputs(self) -> None:

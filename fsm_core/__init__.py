@@ -4,6 +4,7 @@ Data flow: BeamSpec → discretise() → SegmentModel → Simulation(model, base
 Pure numpy/scipy; never imports pythonfmu, fmpy or matplotlib.
 """
 
+from .articulated import accelerations_recursive
 from .base import BasePiece, SampledBase
 from .beam import BeamSpec, Material, Section, Sectional, sectional_properties
 from .cam import CAM_LAWS, CamOutputs, CamProfile
@@ -30,6 +31,7 @@ __all__ = [
     "DriveOutputs",
     # equations (eqs. 8-23)
     "forward", "partials", "mass_matrix", "inertia_bias", "generalized_forces", "accelerations",
+    "accelerations_recursive",
     "speed_jump", "BeamSystem",
     # statics and modes
     "equilibrium", "linearise", "natural_frequencies", "highest_frequency",

@@ -119,8 +119,10 @@ class BeamSpec:
     length : float
         Beam length L [m].
     section, material : Section, Material
-    n_segments : int
-        Number of rigid segments N, 1 ≤ N ≤ 10000.
+    n_segments : int or "auto"
+        Number of rigid segments N, 1 ≤ N ≤ 10000; "auto": the fewest whose estimated relative error on the
+        first ``size_modes`` natural frequencies of each excited family is ≤ ``size_target``
+        (:func:`fsm_core.sizing.choose_segments`, Richardson in N; logged, and kept as ``model.sizing``).
     dofs : str
         Joint DOF set: "axial" (u_x), "planar" (u_x, u_y, θ_z), "spatial" (all six) or "auto" (the smallest
         set that the loads and the base motion can excite; see :func:`fsm_core.discretise.resolve_dofs`).
@@ -174,6 +176,9 @@ class BeamSpec:
     EA, EI_y, EI_z, GJ, kGA, rhoA, rhoI : float or None
         Sectional overrides; None derives the value from section and material. ``rhoI`` is the rotary inertia
         per length for bending about y and z; the polar one is then 2·rhoI.
+    size_target, size_modes : float, int
+        For n_segments="auto": the relative frequency error allowed, in (0, 1), and the number of modes per
+        family it applies to, in [1, 20].
     """
 
     length: float = 1.0
@@ -202,12 +207,19 @@ class BeamSpec:
     kGA: float | None = None
     rhoA: float | None = None
     rhoI: float | None = None
+    size_target: float = 1e-3
+    size_modes: int = 3
 
     def __post_init__(self):
         _positive("length", self.length, "m")
-        require(isinstance(self.n_segments, numbers.Integral) and not isinstance(self.n_segments, bool)
-                and 1 <= self.n_segments <= 10000, "n_segments", self.n_segments,
-                "it must be an integer in [1, 10000]")
+        require(self.n_segments == "auto" or (isinstance(self.n_segments, numbers.Integral)
+                                              and not isinstance(self.n_segments, bool)
+                                              and 1 <= self.n_segments <= 10000), "n_segments", self.n_segments,
+                'it must be an integer in [1, 10000] or "auto"')
+        require(isinstance(self.size_target, numbers.Real) and 0 < self.size_target < 1, "size_target",
+                self.size_target, "it must be a relative error in (0, 1)")
+        require(isinstance(self.size_modes, numbers.Integral) and not isinstance(self.size_modes, bool)
+                and 1 <= self.size_modes <= 20, "size_modes", self.size_modes, "it must be an integer in [1, 20]")
         require(self.dofs in (*DOF_SETS, "auto"), "dofs", self.dofs, f"it must be one of {(*DOF_SETS, 'auto')}")
         require(self.rotations in ROTATIONS, "rotations", self.rotations, f"it must be one of {ROTATIONS}")
         require(self.placement in PLACEMENTS, "placement", self.placement, f"it must be one of {PLACEMENTS}")

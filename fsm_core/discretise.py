@@ -9,6 +9,7 @@ from the base to C_1 (l_1 = l/2). In the plain "huston" placement every l_j = l.
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 
 import numpy as np
 import scipy.linalg
@@ -95,7 +96,13 @@ def _damping(model: SegmentModel, zeta: float) -> np.ndarray:
 
 
 def discretise(spec: BeamSpec) -> SegmentModel:
-    """Cut ``spec`` into ``spec.n_segments`` rigid segments joined by springs and dampers."""
+    """Cut ``spec`` into ``spec.n_segments`` rigid segments joined by springs and dampers; "auto" first
+    chooses N by :func:`fsm_core.sizing.choose_segments` (the model keeps the choice as ``sizing``)."""
+    if spec.n_segments == "auto":
+        from .sizing import choose_segments          # sizing discretises trial models: imported here
+        sizing = choose_segments(spec, spec.size_target, k=spec.size_modes)
+        model = discretise(replace(spec, n_segments=sizing.n_segments))
+        return SegmentModel(**{**model.__dict__, "sizing": sizing})
     sect = sectional_properties(spec)
     N, l = spec.n_segments, spec.length / spec.n_segments
     mass, rho, inertia = _segment_inertia(spec, sect, l)

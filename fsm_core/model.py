@@ -60,6 +60,7 @@ class SegmentModel:
     K: np.ndarray
     C: np.ndarray
     segment_length: float
+    sizing: object = None          # the fsm_core.sizing.Sizing that chose N when spec.n_segments was "auto"
 
     def __post_init__(self):
         for name in ("slots", "zeta", "rho", "mass", "inertia", "tip", "K", "C"):

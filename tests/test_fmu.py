@@ -373,3 +373,41 @@ def test_contact_support_through_the_fmu(fmus):
     beam.stop()
     first_off = (contact.index(False) + 1) * 1e-5
     assert all(contact[:30]) and 0.385e-3 <= first_off <= 0.41e-3
+
+
+def test_auto_segments_output_the_chosen_size(fmus):
+    """auto_segments: the FMU's model has the N that fsm_core.sizing picks for the same beam, and reports
+    it with its error estimate; against the continuous rod the chosen N meets the target, N - 1 does not."""
+    from fsm_core.reference import axial_frequencies
+    from fsm_core.sizing import choose_segments
+    spec = BeamSpec(tip_force=0.0, dofs="axial")
+    chosen = choose_segments(spec, 1e-3, k=3)
+    beam = Slave(fmus["FiniteSegmentBeam"], "beam", {"auto_segments": True, "size_target": 1e-3,
+                                                     "size_modes": 3, "tip_force": 0.0, "dofs": "axial"})
+    beam.start(0.0)
+    try:
+        n_used = beam.fmu.getInteger([beam.vars["n_segments_used"].valueReference])[0]
+        estimate = beam.get(["error_estimate"])[0]
+    finally:
+        beam.stop()
+    assert n_used == chosen.n_segments and estimate == pytest.approx(chosen.error_estimate)
+    sect = discretise(spec).sectional
+    exact = axial_frequencies(1.0, sect.EA, sect.rhoA, 3)
+    error = lambda N: np.max(np.abs(discrete_axial(spec, N) - exact) / exact)
+    assert error(n_used) <= 1e-3 < error(n_used - 1)
+
+
+def discrete_axial(spec, N):
+    from dataclasses import replace
+    from fsm_core import natural_frequencies
+    return natural_frequencies(discretise(replace(spec, n_segments=N)), count=3)
+
+
+def test_fixed_segments_report_no_estimate(fmus):
+    beam = Slave(fmus["FiniteSegmentBeam"], "beam", {"n_segments": 7})
+    beam.start(0.0, cam_inputs(0.0))
+    try:
+        assert beam.fmu.getInteger([beam.vars["n_segments_used"].valueReference])[0] == 7
+        assert beam.get(["error_estimate"]) == [-1.0]
+    finally:
+        beam.stop()

@@ -146,3 +146,21 @@ def test_tip_mass_rod_meets_target(target):
     error = true_error(spec, sizing.n_segments, exact)
     assert error <= target
     assert 0.5 <= sizing.error_estimate / error <= 2.0
+
+
+def test_beamspec_auto_discretises_with_the_chosen_size(caplog):
+    """n_segments="auto" on BeamSpec: discretise() sizes the model by choose_segments, keeps the choice."""
+    spec = BeamSpec(n_segments="auto", dofs="planar", tip_force=0.0, size_target=1e-2, size_modes=2)
+    with caplog.at_level(logging.INFO, logger="fsm_core"):
+        model = discretise(spec)
+    expected = choose_segments(replace(spec, n_segments=10), 1e-2, k=2)
+    assert model.N == expected.n_segments and model.sizing.n_segments == model.N
+    assert model.sizing.error_estimate <= 1e-2
+    assert any("auto" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize("field, value", [("n_segments", "many"), ("size_target", 0.0), ("size_target", 1.0),
+                                          ("size_modes", 0), ("size_modes", 2.5)])
+def test_beamspec_auto_fields_are_checked(field, value):
+    with pytest.raises(FsmError, match=f"{field} = "):
+        BeamSpec(**{field: value})
