@@ -59,8 +59,8 @@ TABLE = (
         "until the start time, released then (free vibration; needs dofs planar or spatial)"),
     Var("release_force_z", "Real", P, 0.0, "N", "lateral tip force along base z, released at the start time"),
     Var("base_rotation", "Boolean", P, False, "", "whether phi_base may be used (lets dofs=auto pick planar)"),
-    Var("integrator", "String", P, "rk45", "", "rk45, dop853, radau, bdf, lsoda, rk4, generalized_alpha, or "
-                                               "exact (modal, axial scenes without base rotation)"),
+    Var("integrator", "String", P, "rk45", "", "rk45, dop853, radau, bdf, lsoda, rk4, generalized_alpha, verlet, "
+                                               "or exact (modal, axial scenes without base rotation)"),
     Var("rtol", "Real", P, 1e-6, "1", "relative tolerance of the adaptive integrators", 0.0),
     Var("atol", "Real", P, 1e-9, "1", "absolute tolerance of the adaptive integrators", 0.0),
     Var("max_step", "Real", P, 0.0, "s", "largest integrator step; 0 means no limit", 0.0),

@@ -1,4 +1,5 @@
-"""Fixed-step methods: explicit Runge-Kutta from a Butcher tableau, and generalized-α (Chung-Hulbert)."""
+"""Fixed-step methods: explicit Runge-Kutta from a Butcher tableau, Störmer-Verlet, and generalized-α
+(Chung-Hulbert)."""
 import math
 from dataclasses import dataclass
 
@@ -10,7 +11,8 @@ from . import state_io as io
 from .errors import FsmError, require
 from .stepper import _EPS, Stepper, StepOptions, _fd_steps
 
-__all__ = ["ButcherTableau", "RK4", "RungeKuttaStepper", "AlphaParameters", "GeneralizedAlphaStepper"]
+__all__ = ["ButcherTableau", "RK4", "RungeKuttaStepper", "VerletStepper", "AlphaParameters",
+           "GeneralizedAlphaStepper"]
 
 _NEWTON_TOL = 1e-12   # Newton increment of ẏ, relative to the acceleration scale
 _NEWTON_MAXITER = 10
@@ -119,6 +121,68 @@ class RungeKuttaStepper(_FixedStep):
             k[i] = self._sys.rhs(t + tab.c[i] * h, x + h * (tab.a[i, :i] @ k[:i]))
         x_new = x + h * (tab.b @ k)
         self._f, self._x, self._t = self._sys.rhs(t_new, x_new), x_new, t_new
+
+
+class VerletStepper(_FixedStep):
+    """Störmer-Verlet, velocity form (kick-drift-kick), fixed step h; one evaluation of ẏ per step.
+
+    With f_n the kept acceleration at the start of the step::
+
+        y_{n+1/2} = y_n + (h/2) f_n                       (kick)
+        q_{n+1}   = q_n ⊕ h y_{n+1/2}                     (drift; ⊕ = system.increment)
+        f_{n+1}   = f(t_{n+1}, q_{n+1}, y_n + h f_n)      (ẏ at the new q, speed predicted by Euler)
+        y_{n+1}   = y_{n+1/2} + (h/2) f_{n+1}             (kick)
+
+    When ẏ depends on q only and q̇ = y (the undamped "axial" chain: α constant, no base rotation) the
+    predicted speed is never used and this is exactly the Störmer-Verlet / leapfrog method: symplectic,
+    second order, and stable for h ω_max < 2 on a linear system (Hairer, Lubich & Wanner, "Geometric
+    numerical integration illustrated by the Störmer-Verlet method", Acta Numerica 12 (2003) 399, Sec. 1,
+    4 and 5). When ẏ depends on y as well (dampers, the centripetal and Coriolis terms of a rotating
+    chain) the Euler-predicted speed differs from y_{n+1} by O(h²), so the method stays second order but
+    is not symplectic. ``step=None`` with a :class:`~fsm_core.system.BeamSystem` takes h = 1/ω_max of its
+    model (half the linear stability limit), the default of the other fixed-step methods.
+
+    ``ydot`` is f(t, q, y) at the current speeds, evaluated when read (and counted in ``nfev``).
+    """
+
+    _state = ("_t", "_q", "_y", "_f")
+
+    def __init__(self, system, t0, q0, y0, options=StepOptions(), method="verlet"):
+        if options.step is None and hasattr(system, "model") and hasattr(system, "evaluate"):
+            from .statics import highest_frequency          # statics needs the system module: import late
+            options = StepOptions(options.rtol, options.atol, options.max_step,
+                                  1.0 / highest_frequency(system.model), options.rho_inf)
+        super().__init__(system, t0, q0, y0, options, method)
+
+    def _start(self, t, q, y):
+        self._t, self._q, self._y = t, q, y
+        self._f = self._sys.ydot(t, q, y)
+
+    def _qy(self):
+        return self._q, self._y
+
+    def _ydot(self):
+        return self._sys.ydot(self._t, self._q, self._y)
+
+    def _state_body(self):
+        """t [s], q, y and the kept acceleration f_n of the next kick: all that the next step reads."""
+        return {k: io.encode(getattr(self, "_" + k)) for k in ("t", "q", "y", "f")}
+
+    def _load_body(self, body):
+        w, n = "stepper state.body", self._sys.n
+        body = io.fields(body, ("t", "q", "y", "f"), w)
+        self._t = io.real(body["t"], f"{w}.t")
+        self._q, self._y, self._f = (io.array(body[k], f"{w}.{k}", (n,)) for k in ("q", "y", "f"))
+
+    def refresh(self):
+        """The rhs changed at t: recompute the kept f_n = f(t, q, y)."""
+        self._f = self._sys.ydot(self._t, self._q, self._y)
+
+    def _step(self, h, t_new):
+        y_half = self._y + 0.5 * h * self._f
+        q_new = self._sys.increment(t_new, self._q, h * y_half)
+        f_new = self._sys.ydot(t_new, q_new, self._y + h * self._f)
+        self._q, self._y, self._f, self._t = q_new, y_half + 0.5 * h * f_new, f_new, t_new
 
 
 @dataclass(frozen=True)

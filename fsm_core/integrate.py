@@ -10,6 +10,7 @@ communication step costs the integration work alone.
 ``radau``, ``bdf``       scipy implicit solvers on x = [q, y], adaptive, for stiff beams
 ``lsoda``                scipy LSODA, switches between stiff and non-stiff formulas
 ``rk4``                  classical Runge-Kutta on x = [q, y], fixed step, tableau :data:`RK4`
+``verlet``               Störmer-Verlet (kick-drift-kick), fixed step; symplectic for the undamped axial chain
 ``generalized_alpha``    Chung-Hulbert generalized-α in the Arnold-Brüls form, fixed step
 ``exact``                modal superposition, exact per step; linear beams only (:mod:`fsm_core.modal`)
 =======================  ===================================================================
@@ -30,19 +31,20 @@ References
 import numpy as np
 
 from .errors import require
-from .fixed_step import RK4, AlphaParameters, ButcherTableau, GeneralizedAlphaStepper, RungeKuttaStepper
+from .fixed_step import (RK4, AlphaParameters, ButcherTableau, GeneralizedAlphaStepper, RungeKuttaStepper,
+                         VerletStepper)
 from .modal import ModalStepper
 from .scipy_steppers import ScipyStepper
 from .stepper import SecondOrderSystem, Snapshot, Stepper, StepOptions
 
 __all__ = ["SecondOrderSystem", "StepOptions", "Stepper", "Snapshot", "ScipyStepper",
-           "ButcherTableau", "RK4", "RungeKuttaStepper", "AlphaParameters",
+           "ButcherTableau", "RK4", "RungeKuttaStepper", "VerletStepper", "AlphaParameters",
            "GeneralizedAlphaStepper", "ModalStepper", "METHODS", "LINEAR_METHODS", "make_stepper"]
 
 
 #: method name → Stepper class; make_stepper(method=name) builds ``cls(..., options, method=name)``
 METHODS = {**{name: ScipyStepper for name in ScipyStepper.SOLVERS},
-           "rk4": RungeKuttaStepper, "generalized_alpha": GeneralizedAlphaStepper}
+           "rk4": RungeKuttaStepper, "verlet": VerletStepper, "generalized_alpha": GeneralizedAlphaStepper}
 
 #: methods for linear beams only (see :mod:`fsm_core.modal`), built like those of METHODS
 LINEAR_METHODS = {"exact": ModalStepper}
@@ -59,7 +61,8 @@ def make_stepper(system, t0, q0, y0, method="rk45", rtol=1e-6, atol=1e-9, max_st
     method : str
         A key of :data:`METHODS` or :data:`LINEAR_METHODS` (case-insensitive).
     rtol, atol, max_step, step, rho_inf
-        See :class:`StepOptions`; ``step`` is required by "rk4" and "generalized_alpha".
+        See :class:`StepOptions`; ``step`` is required by "rk4" and "generalized_alpha" (and by
+        "verlet" unless ``system`` is a BeamSystem: then 1/ω_max).
     cutoff : float, optional
         "exact" only: highest natural frequency [rad/s] integrated (see :class:`ModalStepper`).
 

@@ -39,7 +39,7 @@ _MODEL_ARRAYS = ("slots", "zeta", "rho", "mass", "inertia", "tip", "K", "C")
 #: scalar outputs (name, unit) of :meth:`Simulation.scalars`, as the FMU exposes them
 SCALARS = (("x_tip", "m"), ("v_tip", "m/s"), ("a_tip", "m/s2"), ("w_tip_y", "m"), ("w_tip_z", "m"),
            ("F_base", "N"), ("M_base", "N.m"), ("energy_kinetic", "J"), ("energy_strain", "J"))
-FIXED_STEP = ("rk4", "generalized_alpha")
+FIXED_STEP = ("rk4", "generalized_alpha", "verlet")
 INITIAL = ("rest", "comoving")
 
 
@@ -62,7 +62,7 @@ class Simulation:
     Parameters
     ----------
     integrator : str
-        "rk45", "dop853", "radau", "bdf", "lsoda", "rk4", "generalized_alpha", or "exact" (modal, for an
+        "rk45", "dop853", "radau", "bdf", "lsoda", "rk4", "generalized_alpha", "verlet", or "exact" (modal, for an
         "axial" model on a base that does not rotate; see :mod:`fsm_core.modal`).
     rtol, atol, max_step : float
         Tolerances and largest step [s] of the adaptive methods.
