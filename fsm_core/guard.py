@@ -24,9 +24,25 @@ from .errors import FsmError
 from .kinematics import BaseState
 from .model import SegmentModel
 
-__all__ = ["EnergyGuard", "GUARD_FACTOR"]
+__all__ = ["EnergyGuard", "GUARD_FACTOR", "check_extent", "EXTENT_FACTOR"]
 
 GUARD_FACTOR = 10.0
+EXTENT_FACTOR = 2.0
+
+
+def check_extent(length: float, tip_in_base: np.ndarray, t: float) -> None:
+    """Raise FsmError when the tip is farther than ``EXTENT_FACTOR`` beam lengths from the base origin.
+
+    The energy budget cannot catch a model that is unstable in itself and fed by the base: the small-angle
+    model (eq. 3) spun above its first bending frequency loses its geometric stiffening and the base pours
+    work into it (measured: a tip 4300 m off an 8 m beam, the energy balance intact). No beam whose axial
+    springs hold can get its tip 2 L from its base: the state is garbage, not a large deflection.
+    """
+    distance = float(np.linalg.norm(tip_in_base))
+    if not distance <= EXTENT_FACTOR * length:
+        raise FsmError(f"tip distance from the base = {distance:.6g} m at t = {t!r} s is not allowed: it must stay "
+                       f"below {EXTENT_FACTOR:g} x length = {EXTENT_FACTOR * length:g} m. The model has diverged "
+                       f"(rotations='linear' loses geometric stiffening above the first bending frequency)")
 
 
 @dataclass(frozen=True)

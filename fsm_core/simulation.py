@@ -22,7 +22,7 @@ from . import state_io as io
 from .base import BasePiece, BaseState, SampledBase, as_piece
 from .discretise import discretise
 from .errors import FsmError, require
-from .guard import EnergyGuard
+from .guard import EnergyGuard, check_extent
 from .integrate import LINEAR_METHODS, METHODS, make_stepper
 from .kane import speed_jump
 from .kinematics import base_twist
@@ -200,6 +200,7 @@ class Simulation:
             self.system.budget = None
         if self._guard is not None:
             out = self.outputs()
+            check_extent(self.model.spec.length, out.tip_in_base, self.t)
             self._guard = self._guard.advance(self.t - t_start, _energy(out), out.power_base,
                                               self.system.base(self.t), self.t)
 

@@ -84,8 +84,8 @@ def run_network(scenario: Scenario, paths: dict, t_stop: float, progress=None, s
     slaves = {n: Slave(Path(paths[scenario.fmus[n].fmu]), n, dict(scenario.fmus[n].parameters)) for n in order}
     steps = int(round(t_stop / scenario.step))
     names = ["time", *scenario.record]
-    meta = {"units": {"time": "s", **scenario.units}, "failure": None}
-    rows = np.zeros(steps + 1, dtype=np.dtype([(n, float) for n in names], metadata=meta))
+    units = {"time": "s", **scenario.units}
+    rows = np.zeros(steps + 1, dtype=_row_type(names, units, None))
     started = []
     try:
         ref = lambda r: _accessors(slaves[r.split(".")[0]], r.split(".")[1])
@@ -111,14 +111,18 @@ def run_network(scenario: Scenario, paths: dict, t_stop: float, progress=None, s
             except RuntimeError as err:
                 if not stop_on_failure:
                     raise
-                meta["failure"] = str(err)
-                return rows[: k + 1]
+                return rows[: k + 1].astype(_row_type(names, units, str(err)))
             if progress is not None:
                 progress(k + 1, steps)
     finally:
         for n in started:
             slaves[n].stop()
     return rows
+
+
+def _row_type(names: list[str], units: dict, failure: str | None) -> np.dtype:
+    """The rows' dtype: a float per name, units and the failure message (or None) in its metadata."""
+    return np.dtype([(n, float) for n in names], metadata={"units": units, "failure": failure})
 
 
 def _scaled(get, gain: float):

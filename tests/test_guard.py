@@ -70,3 +70,34 @@ def test_budget_counts_base_work_and_rigid_energy():
     with pytest.raises(FsmError, match="energy = 1e\\+06 J at t = 0.5 s is not allowed"):
         guard.advance(0.5, energy=1e6, power=4.0, base=BaseState(v=1.0), t=0.5)
     assert guard.with_list(after.as_list()) == after
+
+
+def test_a_tip_beyond_twice_the_length_is_refused():
+    from fsm_core.guard import check_extent
+    check_extent(1.0, np.array([1.0, 0.5, 0.0]), 0.0)                 # a large, but possible, deflection
+    with pytest.raises(FsmError, match="tip distance from the base = 4300 m at t = 10.4 s is not allowed"):
+        check_extent(1.0, np.array([0.0, 4300.0, 0.0]), 10.4)
+
+
+def test_small_angle_model_spun_above_its_first_frequency_is_stopped():
+    """Kane-Ryan-Banerjee beam, rotations="linear", hub driven straight to 12 rad/s (4x its first bending
+    frequency at rest, 2.9 rad/s): the small-angle model diverges with the energy balance intact (the base
+    feeds it); the extent guard stops it, and the exact model stays bounded."""
+    from fsm_core.drive import SpinUp
+    spec = BeamSpec(length=8.0, EA=5.0313e6, kGA=1.6e6, EI_y=566.72, EI_z=566.72, GJ=566.72, rhoA=0.20188,
+                    rhoI=2.2739e-5, n_segments=4, dofs="planar", base_rotation=True)
+    law = SpinUp(12.0, 6.0)
+    base = lambda t: BaseState(0.0, 0.0, 0.0, *law.at(t))
+    outcome = {}
+    for rotations in ("exact", "linear"):
+        from dataclasses import replace
+        sim = Simulation(discretise(replace(spec, rotations=rotations)), base, integrator="radau", rtol=1e-5,
+                         atol=1e-6)
+        try:
+            for k in range(1, 121):
+                sim.step_to(0.1 * k)
+            outcome[rotations] = abs(sim.scalars()["w_tip_y"])
+        except FsmError as err:
+            outcome[rotations] = str(err)
+    assert isinstance(outcome["exact"], float) and outcome["exact"] < 8.0
+    assert "tip distance from the base" in outcome["linear"] or "energy" in outcome["linear"]
