@@ -41,8 +41,9 @@ def check_extent(length: float, tip_in_base: np.ndarray, t: float) -> None:
     distance = float(np.linalg.norm(tip_in_base))
     if not distance <= EXTENT_FACTOR * length:
         raise FsmError(f"tip distance from the base = {distance:.6g} m at t = {t!r} s is not allowed: it must stay "
-                       f"below {EXTENT_FACTOR:g} x length = {EXTENT_FACTOR * length:g} m. The model has diverged "
-                       f"(rotations='linear' loses geometric stiffening above the first bending frequency)")
+                       f"below {EXTENT_FACTOR:g} x length = {EXTENT_FACTOR * length:g} m. The model has diverged: an "
+                       f"unstable integration, or rotations='linear' spun above its first bending frequency "
+                       f"(it loses the geometric stiffening)")
 
 
 @dataclass(frozen=True)

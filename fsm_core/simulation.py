@@ -200,9 +200,9 @@ class Simulation:
             self.system.budget = None
         if self._guard is not None:
             out = self.outputs()
-            check_extent(self.model.spec.length, out.tip_in_base, self.t)
             self._guard = self._guard.advance(self.t - t_start, _energy(out), out.power_base,
                                               self.system.base(self.t), self.t)
+            check_extent(self.model.spec.length, out.tip_in_base, self.t)
 
     def outputs(self) -> Outputs:
         """Observables of the current state (kept until the state or the base changes)."""
