@@ -329,10 +329,11 @@ def _one(scenario: Scenario, paths: dict, t_stop: float, progress) -> tuple[np.n
         ref = scenario.reference
         get = monolithic_reference if ref.kind == "monolithic" else csv_reference
         reference = get(scenario, rows["time"])
-        errors = _errors(rows, reference)
+        upto = rows["time"] <= (ref.until if ref.until is not None else np.inf) + 1e-12
+        errors = _errors(rows[upto], {k: v[upto] for k, v in reference.items()})
         worst = max(errors.values(), default=0.0)
         summary["reference"] = {"kind": ref.kind or "file", "file": str(ref.file) if ref.file else None,
-                                "tolerance": ref.tolerance, "error_relative_to_peak": errors,
+                                "tolerance": ref.tolerance, "until_s": ref.until, "error_relative_to_peak": errors,
                                 "not_compared": [v for v in ref.variables if v not in reference],
                                 "max_error": worst, "passed": bool(worst <= ref.tolerance)}
     summary["wall_time_s"] = {"cosimulation": coupled - start, "reference": time.perf_counter() - coupled}

@@ -43,6 +43,7 @@ Format (every key is listed here; any other key is an error)::
     # file = "ref.csv"                   # ... or a CSV (header "name [unit]", first column time), relative path
     tolerance = 1e-3                     # largest |run - reference| / peak |reference|, per variable
     variables = ["beam.v_tip"]           # optional: which recorded variables to compare (default: all)
+    until = 6.5e-3                       # optional [s]: compare up to this time (before a chaotic impact train)
 
 No eval, exec or pickle: the file is parsed by :mod:`tomllib` and checked key by key.
 """
@@ -110,6 +111,7 @@ class Reference:
     file: Path | None
     tolerance: float
     variables: tuple[str, ...]
+    until: float | None = None    # compare up to this time [s]; None: the whole run
 
 
 @dataclass(frozen=True)
@@ -332,7 +334,7 @@ def _monolithic(check: _Checker, fmus: dict, connections: tuple[Connection, ...]
 
 def _reference(check: _Checker, data, record: tuple[str, ...], fmus: dict,
                connections: tuple[Connection, ...]) -> Reference:
-    check.table(data, "reference", ("kind", "file", "tolerance", "variables"), ("tolerance",))
+    check.table(data, "reference", ("kind", "file", "tolerance", "variables", "until"), ("tolerance",))
     if ("kind" in data) == ("file" in data):
         check.fail("reference", _MISSING, "exactly one of reference.kind and reference.file")
     kind = check.string(data, "reference", "kind", REFERENCE_KINDS) if "kind" in data else None
@@ -347,7 +349,8 @@ def _reference(check: _Checker, data, record: tuple[str, ...], fmus: dict,
             check.fail(f"reference.variables[{k}]", ref, "a variable listed in record.variables")
     if kind == "monolithic":
         _monolithic(check, fmus, connections)
-    return Reference(kind, file, check.positive(data, "reference", "tolerance"), variables)
+    until = check.positive(data, "reference", "until") if "until" in data else None
+    return Reference(kind, file, check.positive(data, "reference", "tolerance"), variables, until)
 
 
 def _plots(check: _Checker, data, record: tuple[str, ...]) -> tuple[Plot, ...]:
