@@ -406,13 +406,16 @@ def parse(data: dict, path: Path) -> Scenario:
                     plots, reference, units, variants, _windows(check, data.get("windows", [])))
 
 
-def load(path) -> Scenario:
-    """Read and validate a scenario file; raises ScenarioError naming the file, the key and what was expected."""
-    path = Path(path)
+def read_toml(path: Path) -> dict:
+    """The parsed TOML of ``path``; ScenarioError naming the file when it cannot be read or parsed."""
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except OSError as err:
         raise ScenarioError(f"{path}: cannot be read ({err.strerror})") from None
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{path}: is not valid TOML ({err})") from None
-    return parse(data, path)
+
+
+def load(path) -> Scenario:
+    """Read and validate a scenario file; raises ScenarioError naming the file, the key and what was expected."""
+    return parse(read_toml(Path(path)), Path(path))

@@ -58,6 +58,7 @@ from .scenario import (
     ScenarioError,
     _Checker,
     fmu_table,
+    read_toml,
 )
 from .scenario import parse as parse_scenario
 
@@ -274,14 +275,7 @@ def parse(data: dict, path: Path) -> Sweep:
 
 def load(path) -> Sweep:
     """Read and validate a sweep file; raises ScenarioError naming the file, the key and what was expected."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot be read ({err.strerror})") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{path}: is not valid TOML ({err})") from None
-    return parse(data, path)
+    return parse(read_toml(Path(path)), Path(path))
 
 
 # ---- one variant (runs in a worker process) ------------------------------------------------------------------
