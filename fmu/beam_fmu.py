@@ -60,7 +60,8 @@ TABLE = (
     Var("release_force_z", "Real", P, 0.0, "N", "lateral tip force along base z, released at the start time"),
     Var("base_rotation", "Boolean", P, False, "", "whether phi_base may be used (lets dofs=auto pick planar)"),
     Var("integrator", "String", P, "rk45", "", "rk45, dop853, radau, bdf, lsoda, rk4, generalized_alpha, verlet, "
-                                               "or exact (modal, axial scenes without base rotation)"),
+                                               "exact (modal, axial scenes without base rotation), or auto "
+                                               "(exact where it applies, else radau)"),
     Var("rtol", "Real", P, 1e-6, "1", "relative tolerance of the adaptive integrators", 0.0),
     Var("atol", "Real", P, 1e-9, "1", "absolute tolerance of the adaptive integrators", 0.0),
     Var("max_step", "Real", P, 0.0, "s", "largest integrator step; 0 means no limit", 0.0),

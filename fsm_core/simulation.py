@@ -13,6 +13,7 @@ the segments' absolute velocities as they were (``kane.speed_jump``).
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass
 from typing import Callable
 
@@ -32,6 +33,8 @@ from .statics import equilibrium, highest_frequency
 from .system import BeamSystem
 
 __all__ = ["Simulation", "SimulationState", "simulate", "SCALARS", "SIMULATION_FORMAT"]
+
+log = logging.getLogger("fsm_core")
 
 SIMULATION_FORMAT = "fsm_beam.simulation_state"   # format tag of Simulation.state_dict()
 _MODEL_ARRAYS = ("slots", "zeta", "rho", "mass", "inertia", "tip", "K", "C")
@@ -63,7 +66,8 @@ class Simulation:
     ----------
     integrator : str
         "rk45", "dop853", "radau", "bdf", "lsoda", "rk4", "generalized_alpha", "verlet", or "exact" (modal, for an
-        "axial" model on a base that does not rotate; see :mod:`fsm_core.modal`).
+        "axial" model on a base that does not rotate; see :mod:`fsm_core.modal`); "auto" picks "exact" where it
+        applies and "radau" elsewhere (logged; the choice is ``self.integrator``).
     rtol, atol, max_step : float
         Tolerances and largest step [s] of the adaptive methods.
     step : float, optional
@@ -94,7 +98,7 @@ class Simulation:
                  q0: np.ndarray | None = None, y0: np.ndarray | None = None, cutoff: float | None = None,
                  dynamics: str = "auto", release_force: tuple[float, float] = (0.0, 0.0)):
         require(initial in INITIAL, "initial", initial, f"it must be one of {INITIAL}")
-        methods = (*METHODS, *LINEAR_METHODS)
+        methods = (*METHODS, *LINEAR_METHODS, "auto")
         require(isinstance(integrator, str) and integrator.lower() in methods, "integrator", integrator,
                 f"it must be one of {', '.join(methods)}")
         integrator = integrator.lower()
@@ -106,6 +110,9 @@ class Simulation:
         self._sample = self._samples.index_at(t0) if self._samples else -1
         piece = self._samples.piece(self._sample) if self._samples else _as_piece(t0, base)
         self.system = BeamSystem(model, piece, dynamics)
+        if integrator == "auto":
+            integrator = _auto_integrator(model, piece)
+        self.integrator = integrator
         if q0 is None or y0 is None:
             q_eq, y_eq = self._initial_state(t0, piece(t0), initial, release_force)
             q0 = q_eq if q0 is None else q0
@@ -306,6 +313,20 @@ class Simulation:
             self.system.base = old
             raise
         self._sample, self._tip0, self._guard = sample, tip0, guard
+
+
+def _auto_integrator(model: SegmentModel, piece) -> str:
+    """integrator="auto": "exact" where the scene is linear (an axial chain without contact or base rotation,
+    driven by pieces of polynomial motion), else "radau" (the work-precision study's choice for bending and
+    rotation: L-stable, so the stiff segment-scale modes do not set its step). Logged."""
+    linear = model.dofs == "axial" and not model.contact and not model.spec.base_rotation \
+        and isinstance(piece, BasePiece)
+    choice = "exact" if linear else "radau"
+    log.info("integrator='auto' resolved to %r (%s)", choice,
+             "linear scene: axial chain, no contact, no base rotation" if linear else
+             f"dofs={model.dofs!r}, contact={model.contact}, base_rotation={model.spec.base_rotation}, "
+             f"base {'a BasePiece' if isinstance(piece, BasePiece) else 'a callable'}")
+    return choice
 
 
 def _held(model: SegmentModel, release_force) -> SegmentModel:

@@ -199,3 +199,18 @@ def test_work_limit_stops_a_runaway_step():
         sim.step_to(10.0, max_evaluations=500)
     assert 0.0 < sim.t < 10.0 and np.all(np.isfinite(sim.y))
     assert sim.system.budget is None
+
+
+@pytest.mark.parametrize("spec, base, expected", [
+    (BeamSpec(dofs="axial"), BaseState(v=2.0), "exact"),
+    (BeamSpec(dofs="axial"), lambda t: BaseState(2.0 * t, 2.0, 0.0), "radau"),       # a callable: not polynomial
+    (BeamSpec(dofs="planar"), BaseState(), "radau"),
+    (BeamSpec(dofs="axial", support="contact", spring_preload=10.0), BaseState(), "radau"),
+])
+def test_auto_integrator_picks_exact_only_for_linear_scenes(spec, base, expected, caplog):
+    with caplog.at_level(logging.INFO, logger="fsm_core"):
+        sim = Simulation(discretise(spec), base, integrator="auto")
+    assert sim.integrator == expected
+    assert any(f"resolved to {expected!r}" in r.getMessage() for r in caplog.records)
+    sim.step_to(1e-5)
+    assert np.isfinite(sim.scalars()["v_tip"])
