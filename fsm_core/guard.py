@@ -27,7 +27,7 @@ from .model import SegmentModel
 __all__ = ["EnergyGuard", "GUARD_FACTOR", "check_extent", "EXTENT_FACTOR"]
 
 GUARD_FACTOR = 10.0
-EXTENT_FACTOR = 2.0
+EXTENT_FACTOR = 1.25
 
 
 def check_extent(length: float, tip_in_base: np.ndarray, t: float) -> None:
@@ -35,8 +35,8 @@ def check_extent(length: float, tip_in_base: np.ndarray, t: float) -> None:
 
     The energy budget cannot catch a model that is unstable in itself and fed by the base: the small-angle
     model (eq. 3) spun above its first bending frequency loses its geometric stiffening and the base pours
-    work into it (measured: a tip 4300 m off an 8 m beam, the energy balance intact). No beam whose axial
-    springs hold can get its tip 2 L from its base: the state is garbage, not a large deflection.
+    work into it (measured: a tip 4300 m off an 8 m beam, the energy balance intact). A tip 1.25 L from the
+    base means 25 % axial strain, far beyond any beam: the state is garbage, not a large deflection.
     """
     distance = float(np.linalg.norm(tip_in_base))
     if not distance <= EXTENT_FACTOR * length:

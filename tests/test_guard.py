@@ -74,7 +74,7 @@ def test_budget_counts_base_work_and_rigid_energy():
 
 def test_a_tip_beyond_twice_the_length_is_refused():
     from fsm_core.guard import check_extent
-    check_extent(1.0, np.array([1.0, 0.5, 0.0]), 0.0)                 # a large, but possible, deflection
+    check_extent(1.0, np.array([0.6, 0.8, 0.0]), 0.0)                 # a large, but possible, deflection
     with pytest.raises(FsmError, match="tip distance from the base = 4300 m at t = 10.4 s is not allowed"):
         check_extent(1.0, np.array([0.0, 4300.0, 0.0]), 10.4)
 
