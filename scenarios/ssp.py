@@ -114,7 +114,10 @@ def ssd_element(scenario: Scenario, unit_definitions: dict) -> ET.Element:
     connections = _sub(system, "ssd:Connections")
     for c in scenario.connections:
         (se, sc), (ee, ec) = c.source.split("."), c.target.split(".")
-        _sub(connections, "ssd:Connection", startElement=se, startConnector=sc, endElement=ee, endConnector=ec)
+        link = _sub(connections, "ssd:Connection", startElement=se, startConnector=sc, endElement=ee,
+                    endConnector=ec)
+        if c.gain != 1.0:                               # SSP 1.0: input = factor × output + offset
+            _sub(link, "ssc:LinearTransformation", factor=repr(c.gain), offset=0.0)
     _units(root, units, unit_definitions)
     experiment = _sub(root, "ssd:DefaultExperiment", startTime=0.0, stopTime=repr(scenario.stop_time))
     note = _sub(_sub(experiment, "ssd:Annotations"), "ssc:Annotation", type="com.opensimulationplatform")

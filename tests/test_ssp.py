@@ -197,3 +197,21 @@ def test_boolean_and_string_parameters_are_written_and_set_by_type(dist):
         sim.set_value(component, "law", "cycloidal")
     assert sim.set_value is original
     assert calls == [("B", [3], [False]), ("B", [3], [True]), ("S", [4], ["cycloidal"])]
+
+
+def test_a_connection_gain_is_a_linear_transformation_libcosim_applies(dist, tmp_path):
+    """The rocker arm's lever (gain 25 rad/m) goes into the SSD as ssc:LinearTransformation; libcosim's run
+    of the package equals the runner's."""
+    from dataclasses import replace
+    scenario = replace(load(ROOT / "scenarios" / "rocker_arm.toml"), stop_time=2e-4, short_stop_time=None)
+    path = export_ssp(scenario, tmp_path / "rocker.ssp", dist)
+    with zipfile.ZipFile(path) as z:
+        ssd = ET.fromstring(z.read("SystemStructure.ssd"))
+    factors = [float(t.get("factor")) for t in ssd.iter(f"{{{NS['ssc']}}}LinearTransformation")]
+    assert factors == [25.0, 25.0, 25.0]
+    paths = {f: ensure_fmu(f, dist) for f in ("CamProfile", "FiniteSegmentBeam")}
+    runner = run_network(scenario, paths, 2e-4)
+    engine = run_ssp_libcosim(path, 2e-4, scenario.step)
+    for name in ("arm.w_tip_y", "arm.M_base"):
+        expected = np.interp(engine["time"], runner["time"], runner[name])
+        assert np.max(np.abs(engine[name] - expected)) <= 1e-12 * np.max(np.abs(expected))
