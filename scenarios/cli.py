@@ -4,7 +4,7 @@
     fsm-beam paper --core   the same case through fsm_core alone, no FMUs
     fsm-beam run scenarios/X.toml [--out results] [--short]
                             run a scenario file: results/<name>/ with CSV, PNG plots and summary.json
-    fsm-beam list           the scenario files in scenarios/, one line each
+    fsm-beam list           the scenario files shipped in scenarios/, one line each
     fsm-beam export-ssp scenarios/X.toml [--out FILE.ssp] [--dist dist]
                             the scenario's coupled system as an SSP 1.0 archive (SystemStructure.ssd + FMUs)
     fsm-beam sweep scenarios/sweeps/X.toml [--scheduler tcp://host:8786] [--workers N]
@@ -75,13 +75,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _list() -> int:
-    """The ``list`` subcommand: name, stop time, step and description of every scenario file."""
+    """The ``list`` subcommand: file name (in the package's scenarios folder), stop time and description."""
     from .scenario import ScenarioError, load
     for path in sorted(SCENARIOS.glob("*.toml")):
         try:
             sc = load(path)
-            print(f"{str(path.relative_to(Path.cwd()) if path.is_relative_to(Path.cwd()) else path):<44} "
-                  f"{sc.stop_time * 1e3:>9.3f} ms  {sc.description}")
+            print(f"{path.name:<24} {sc.stop_time:>7g} s  {sc.description}")
         except ScenarioError as err:
             print(f"{path}: cannot be loaded: {err}")
     return 0
