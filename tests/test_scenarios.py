@@ -219,3 +219,10 @@ def test_cli_reports_a_bad_file(tmp_path, capsys):
     path.write_text(PAPER.read_text().replace("stop_time = 1e-3", "stop_time = -1.0"))
     assert main(["run", str(path), "--out", str(tmp_path)]) == 2
     assert "scenario.stop_time" in capsys.readouterr().out
+
+
+def test_list_shows_every_scenario_file(capsys):
+    assert main(["list"]) == 0
+    shown = capsys.readouterr().out
+    for path in SCENARIOS:
+        assert path.name in shown and load(path).description in shown
