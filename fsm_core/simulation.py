@@ -191,7 +191,8 @@ class Simulation:
 
         ``max_evaluations`` bounds the right-hand-side evaluations of this call; beyond it FsmError is
         raised and the state is the last one reached (so a host never waits on a runaway step). So it is
-        when the energy exceeds the budget of :mod:`fsm_core.guard` (a diverging integration).
+        when the energy exceeds the budget of :mod:`fsm_core.guard`, or the tip leaves 1.25 lengths of the
+        base: a diverging integration or model.
         """
         require(np.isfinite(t) and t >= self.t, "t", t, f"it must be finite and >= the current time {self.t}")
         t_start = self.t
