@@ -69,9 +69,11 @@ class ModalBasis:
         zero = np.zeros(n)
         g0 = self._unbalanced(zero, zero, BaseState(phi=phi))
         self.f0, self.b = g0, g0 - self._unbalanced(zero, zero, BaseState(a=1.0, phi=phi))
-        eye = np.eye(n)
-        self.K = np.column_stack([g0 - self._unbalanced(e, zero, BaseState(phi=phi)) for e in eye])
-        self.C = np.column_stack([g0 - self._unbalanced(zero, e, BaseState(phi=phi)) for e in eye])
+        # The axial chain's joint springs and dampers act on its own coordinates (F = −K q − C y + loads,
+        # h = 0), so K and C are the diagonal joint constants; _check_linear verifies the whole model
+        # against them at a random state, which is what probing every column (2n evaluations) would show.
+        model = system.model
+        self.K, self.C = np.diag(model.compress(model.K_linear)), np.diag(model.compress(model.C))
         self.M = self._alpha(zero, zero, BaseState(phi=phi))
         self.phi = phi
         self._check_linear()
