@@ -464,7 +464,7 @@ ROOT = Path(__file__).resolve().parents[1]
 _RSS_SCRIPT = """
 import json, resource, sys
 from pathlib import Path
-from fsm_core import CamProfile
+from scenarios.bench import _cam_inputs
 from scenarios.bench_fmu import _time_steps
 from scenarios.master import Slave
 path, n, steps = Path(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
@@ -474,8 +474,7 @@ def hwm():
             return int(line.split()[1])
     return -1
 before = hwm()
-cam = CamProfile()
-inputs = lambda t: dict(zip(("x_base", "v_base", "a_base"), map(float, cam.at(t)[:3])))
+inputs = _cam_inputs()
 per_step = _time_steps(Slave(path, "beam", {"n_segments": n, "dofs": "axial", "integrator": "exact"}),
                        steps, 1e-6, inputs)
 print(json.dumps({"rss_before_kB": before, "rss_peak_kB": hwm(), "s_per_step": per_step,

@@ -137,14 +137,9 @@ def bad_input_at_step(name: str, value: float) -> Callable:
 
 
 def bad_input_at_initialization(name: str, value: float) -> Callable:
-    def run(fmus) -> Outcome:
-        beam = _slave(_path(fmus, "beam"), "beam")
-        outcome = _call(beam, lambda: beam.start(0.0, {name: value}), "fmi2ExitInitializationMode")
-        if outcome.status != FATAL:
-            outcome.outputs = beam.get(BEAM_OUT)
-            beam.stop()
-        return outcome
-    return run
+    """An input set before exitInitializationMode: Slave.start sets it with the parameters, so this is
+    bad_parameter's case with an input's name."""
+    return bad_parameter("beam", name, value)
 
 
 def bad_step(fmu: str, t: float, dt: float, parameters: dict | None = None, recover: bool = True) -> Callable:
