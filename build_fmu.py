@@ -26,7 +26,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
-FMUS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu"}
+FMUS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu", "CamDrive": "cam_drive_fmu"}
 OPTIONS = {"needsExecutionTool": "false", "canHandleVariableCommunicationStepSize": "true",
            "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "canInterpolateInputs": "false"}
 

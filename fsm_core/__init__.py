@@ -8,6 +8,7 @@ from .articulated import accelerations_recursive
 from .base import BasePiece, SampledBase
 from .beam import BeamSpec, Material, Section, Sectional, sectional_properties
 from .cam import CAM_LAWS, CamOutputs, CamProfile
+from .cam_drive import CamDrive
 from .discretise import discretise, resolve_dofs
 from .drive import DriveOutputs, SpinUp
 from .errors import FsmError
@@ -27,7 +28,7 @@ __all__ = [
     "BeamSpec", "Material", "Section", "Sectional", "sectional_properties", "discretise", "resolve_dofs",
     "SegmentModel",
     # base motion and cam laws
-    "BaseState", "BasePiece", "SampledBase", "CamProfile", "CamOutputs", "CAM_LAWS", "SpinUp",
+    "BaseState", "BasePiece", "SampledBase", "CamProfile", "CamOutputs", "CAM_LAWS", "CamDrive", "SpinUp",
     "DriveOutputs",
     # equations (eqs. 8-23)
     "forward", "partials", "mass_matrix", "inertia_bias", "generalized_forces", "accelerations",

@@ -41,7 +41,9 @@ __all__ = ["ModalStepper", "ModalBasis", "modal_basis"]
 
 _LINEAR_TOL = 1e-10   # mismatch of F − h against the linear model, relative to its terms
 _DIAG_TOL = 1e-9      # off-diagonal of Φᵀ C Φ, relative to the largest modal damping
-_SERIES = 1e-2        # |ω_d² h²| below this: series for cos and sin/x (near-critical damping)
+_SERIES = 1e-2        # |ω_d² h²| below this, and ...
+_NEAR_CRITICAL = 1e-2  # ... |ω_d²| below this × ω²: series for cos and sin/x (near-critical damping, where
+#                        ω_d → 0; elsewhere E cos(ω_d h) and E sin(ω_d h)/ω_d are accurate at any h)
 _CACHE = 8            # step sizes whose T(h) is kept
 
 
@@ -60,32 +62,32 @@ class ModalBasis:
     phi_modes : ndarray, shape (n, n)
         Mass-normalised mode shapes, one per column.
     evaluations : int
-        Evaluations of the equations it took.
+        Evaluations of the equations it took (3).
+
+    How the terms are found. One evaluation at rest gives α = M and F − h = f0. The axial chain's joint
+    springs and dampers act on its own coordinates, so K and C are the diagonal joint constants, and
+    every segment moves with the base along the base's x axis (joint 1's partial velocity), so h = b a_b
+    with b = α e_1 cos φ, the mass outboard of each joint. :meth:`_check_linear` verifies all of it against
+    the model's own equations at a random state and base motion, which is what probing every column
+    (2n evaluations) would show.
     """
 
     def __init__(self, system, phi):
-        self.system, self.evaluations = system, 0
-        n = system.n
-        zero = np.zeros(n)
-        g0 = self._unbalanced(zero, zero, BaseState(phi=phi))
-        self.f0, self.b = g0, g0 - self._unbalanced(zero, zero, BaseState(a=1.0, phi=phi))
-        # The axial chain's joint springs and dampers act on its own coordinates (F = −K q − C y + loads,
-        # h = 0), so K and C are the diagonal joint constants; _check_linear verifies the whole model
-        # against them at a random state, which is what probing every column (2n evaluations) would show.
+        self.system, self.phi, self.evaluations = system, phi, 0
         model = system.model
+        self._probe = BeamSystem(model, lambda t: BaseState(phi=phi))
+        zero = np.zeros(system.n)
+        self.M, self.f0 = self._terms(zero, zero, BaseState(phi=phi))
+        self.b = self._coupling(phi)
         self.K, self.C = np.diag(model.compress(model.K_linear)), np.diag(model.compress(model.C))
-        self.M = self._alpha(zero, zero, BaseState(phi=phi))
-        self.phi = phi
         self._check_linear()
         self._modes()
 
-    def _unbalanced(self, q, y, base):
+    def _terms(self, q, y, base):
+        """α and F − h at one state and base motion: one evaluation of the equations."""
         self.evaluations += 1
-        return BeamSystem(self.system.model, lambda t: base).unbalanced(0.0, q, y)
-
-    def _alpha(self, q, y, base):
-        self.evaluations += 1
-        return BeamSystem(self.system.model, lambda t: base).evaluate(0.0, q, y).alpha
+        self._probe.base = lambda t: base
+        return self._probe.mass_and_unbalanced(0.0, q, y)
 
     def _check_linear(self):
         """F − h and α at a random state and base motion must be those of the linear model."""
@@ -96,36 +98,91 @@ class ModalBasis:
         terms = (self.K @ q, self.C @ y, self.b * base.a, self.f0)
         predicted = terms[3] - terms[0] - terms[1] - terms[2]
         scale = sum(np.abs(t) for t in terms) + np.finfo(float).tiny
-        bad = np.max(np.abs(self._unbalanced(q, y, base) - predicted) / scale)
-        alpha = self._alpha(q, y, base)
+        alpha, unbalanced = self._terms(q, y, base)
+        bad = np.max(np.abs(unbalanced - predicted) / scale)
         bad_alpha = np.max(np.abs(alpha - self.M)) / np.max(np.abs(self.M))
         if max(bad, bad_alpha) > _LINEAR_TOL:
             raise FsmError(f"integrator 'exact': the equations of this model are not linear with constant "
                            f"coefficients (mismatch {max(bad, bad_alpha):.3g}), so a modal solution is not exact")
 
     def _modes(self):
-        if not np.allclose(self.K, self.K.T, rtol=1e-12, atol=0):
-            raise FsmError("integrator 'exact': the stiffness matrix is not symmetric")
-        lam, Phi = scipy.linalg.eigh(0.5 * (self.K + self.K.T), 0.5 * (self.M + self.M.T))
+        k, c = np.diag(self.K), np.diag(self.C)
+        m = _chain_masses(self.M)
+        if m is None:
+            lam, Phi = self._dense_modes()
+        else:
+            lam, X = _chain_modes(m, k)
+            Phi = X - np.vstack([np.zeros((1, X.shape[1])), X[:-1]])     # u_i = z_i − z_{i−1}
         require(lam[0] > 0, "lowest eigenvalue ω² of K φ = ω² M φ", float(lam[0]),
                 "the 'exact' integrator needs a beam held by the base (every ω > 0)")
-        D = Phi.T @ self.C @ Phi
+        self.omega, self.phi_modes = np.sqrt(lam), Phi
+        self.zeta = self._modal_damping(k, c) / (2 * self.omega)
+        # η = Φᵀ M q: with M = Sᵀ diag(m) S (z = S q the cumulative sum) and Φ = S⁻¹ X, Φᵀ M = Xᵀ diag(m) S
+        self.to_modal = (lambda v: X.T @ (m * np.cumsum(v))) if m is not None else \
+            (lambda v, PhiT_M=Phi.T @ self.M: PhiT_M @ v)
+
+    def _dense_modes(self):
+        """(ω², Φ) by scipy.linalg.eigh(K, M), for a mass matrix without the chain's structure."""
+        if not np.allclose(self.K, self.K.T, rtol=1e-12, atol=0):
+            raise FsmError("integrator 'exact': the stiffness matrix is not symmetric")
+        return scipy.linalg.eigh(0.5 * (self.K + self.K.T), 0.5 * (self.M + self.M.T))
+
+    def _modal_damping(self, k, c):
+        """diag(Φᵀ C Φ) = 2 ζ_k ω_k [1/s], checked to be the whole of Φᵀ C Φ: O(n) when C = β K (the
+        stiffness-proportional dampers of :func:`fsm_core.discretise`), else by the full product."""
+        beta = float(c @ k) / float(k @ k)
+        if np.max(np.abs(c - beta * k)) <= _DIAG_TOL * max(np.max(np.abs(c)), np.finfo(float).tiny):
+            return beta * self.omega ** 2
+        D = self.phi_modes.T @ self.C @ self.phi_modes
         d = np.diag(D).copy()
         off = np.max(np.abs(D - np.diag(d))) if d.size > 1 else 0.0
         if off > _DIAG_TOL * max(np.max(np.abs(d)), np.finfo(float).tiny):
             raise FsmError(f"integrator 'exact': the damping is not modal (off-diagonal of ΦᵀCΦ = {off:.3g} "
                            f"N.s/m against {np.max(np.abs(d)):.3g}); it needs C proportional within the modes")
-        self.omega, self.phi_modes = np.sqrt(lam), Phi
-        self.zeta = d / (2 * self.omega)
+        return d
+
+    def static(self, a_base=0.0):
+        """Equilibrium q [m], shape (n,), relative to a base at constant acceleration ``a_base`` [m/s2]:
+        K q = f0 − b a_b."""
+        return (self.f0 - self.b * a_base) / np.diag(self.K)
+
+    def jump(self, dv_base):
+        """Change of the speeds y [m/s], shape (n,), when the base velocity jumps by ``dv_base`` [m/s]:
+        M Δy = −b Δv_b, the linear equations integrated over the impulse (M⁻¹ = Φ Φᵀ)."""
+        return -self.phi_modes @ (self.phi_modes.T @ self.b) * dv_base
+
+    def _coupling(self, phi):
+        """b [kg], shape (n,): the base acceleration a_b is along the inertial x axis, the chain along the
+        base's, at the angle ``phi`` [rad], so h = α e_1 cos φ a_b (verified by :meth:`_check_linear`)."""
+        return self.M[:, 0] * np.cos(phi)
 
     def loads(self, phi):
-        """(f0, b) at the base angle ``phi`` [rad]: re-evaluated (2 evaluations) when it differs."""
+        """(f0, b) at the base angle ``phi`` [rad]: f0 re-evaluated (1 evaluation) when it differs."""
         if phi == self.phi:
             return self.f0, self.b
-        n = self.f0.size
-        zero = np.zeros(n)
-        g0 = self._unbalanced(zero, zero, BaseState(phi=phi))
-        return g0, g0 - self._unbalanced(zero, zero, BaseState(a=1.0, phi=phi))
+        zero = np.zeros(self.f0.size)
+        return self._terms(zero, zero, BaseState(phi=phi))[1], self._coupling(phi)
+
+
+def _chain_masses(M, tol=1e-12):
+    """Segment masses m [kg], shape (n,), when M is the axial chain's composite-mass matrix
+    M_ij = Σ_{k ≥ max(i, j)} m_k (= Sᵀ diag(m) S, S the lower-triangular ones); else None."""
+    c = np.diag(M)
+    idx = np.arange(c.size)
+    if np.max(np.abs(M - c[np.maximum.outer(idx, idx)])) > tol * np.max(np.abs(c)):
+        return None
+    m = c - np.append(c[1:], 0.0)
+    return m if np.all(m > 0) else None
+
+
+def _chain_modes(m, k):
+    """(ω² (n,), X (n, n)) of the chain in base-relative positions z = S q: diagonal masses m [kg] and
+    tridiagonal stiffness Dᵀ diag(k) D [N/m], so m^(−1/2) Dᵀ K D m^(−1/2) is symmetric tridiagonal
+    (scipy.linalg.eigh_tridiagonal, O(n²) for all vectors). X = m^(−1/2) χ is mass-normalised."""
+    r = 1.0 / np.sqrt(m)
+    k_next = np.append(k[1:], 0.0)
+    lam, chi = scipy.linalg.eigh_tridiagonal((k + k_next) * r * r, -k[1:] * r[:-1] * r[1:])
+    return lam, chi * r[:, None]
 
 
 def _require_beam(system):
@@ -135,7 +192,8 @@ def _require_beam(system):
 
 
 def modal_basis(system, phi=0.0):
-    """The :class:`ModalBasis` of a linear BeamSystem (see :class:`ModalStepper` for the conditions)."""
+    """The :class:`ModalBasis` of a linear BeamSystem (see :class:`ModalStepper` for the conditions), built
+    once per system and base angle ``phi`` [rad] and kept in ``system.cache``."""
     _require_beam(system)
     model = system.model
     if model.dofs != "axial":
@@ -144,29 +202,41 @@ def modal_basis(system, phi=0.0):
     if model.contact:
         raise FsmError("integrator 'exact' is not applicable: support = 'contact' is unilateral (the follower "
                        "can leave the cam), so the equations are not linear; use an adaptive integrator")
-    return ModalBasis(system, phi)
+    key = ("modal_basis", float(phi))
+    if key not in system.cache:
+        system.cache[key] = ModalBasis(system, phi)
+    return system.cache[key]
 
 
 def transition(omega, zeta, h):
-    """T(h) of ë + 2ζω ė + ω² e = 0 as four arrays (T11, T12, T21, T22), shape of omega."""
+    """T(h) of ë + 2ζω ė + ω² e = 0 as four arrays (T11, T12, T21, T22), of the broadcast shape of
+    omega [rad/s], zeta and the step h [s] (a scalar, or one step per element: many output times)."""
+    omega, zeta, h = np.broadcast_arrays(np.asarray(omega, float), np.asarray(zeta, float), np.asarray(h, float))
     sigma = zeta * omega
     s = (omega - sigma) * (omega + sigma)                     # ω_d² (negative: overdamped)
     x = s * h * h
-    A, B = np.empty_like(omega), np.empty_like(omega)
-    ser = np.abs(x) < _SERIES
+    ser = (np.abs(x) < _SERIES) & (np.abs(s) < _NEAR_CRITICAL * omega * omega)
+    if not np.any(ser) and np.all(s > 0):                      # every mode underdamped (the usual case)
+        wd = np.sqrt(s)
+        E = np.exp(-sigma * h)
+        A, B = E * np.cos(wd * h), E * np.sin(wd * h) / wd
+        return A + sigma * B, B, -omega * omega * B, A - sigma * B
+    A, B = np.empty_like(x), np.empty_like(x)
     if np.any(ser):
-        xs, E = x[ser], np.exp(-sigma[ser] * h)
+        xs, hs = x[ser], h[ser]
+        E = np.exp(-sigma[ser] * hs)
         A[ser] = E * (1 - xs / 2 * (1 - xs / 12 * (1 - xs / 30 * (1 - xs / 56))))
-        B[ser] = E * h * (1 - xs / 6 * (1 - xs / 20 * (1 - xs / 42 * (1 - xs / 72))))
+        B[ser] = E * hs * (1 - xs / 6 * (1 - xs / 20 * (1 - xs / 42 * (1 - xs / 72))))
     und = ~ser & (s > 0)
     if np.any(und):
-        wd, E = np.sqrt(s[und]), np.exp(-sigma[und] * h)
-        A[und], B[und] = E * np.cos(wd * h), E * np.sin(wd * h) / wd
+        wd, hu = np.sqrt(s[und]), h[und]
+        E = np.exp(-sigma[und] * hu)
+        A[und], B[und] = E * np.cos(wd * hu), E * np.sin(wd * hu) / wd
     ovr = ~ser & (s < 0)
     if np.any(ovr):
-        mu, sg, w = np.sqrt(-s[ovr]), sigma[ovr], omega[ovr]
-        e1 = np.exp(-w * w / (sg + mu) * h)                   # e^{−(σ−μ)h}, σ − μ = ω²/(σ+μ)
-        diff = -e1 * np.expm1(-2 * mu * h)                    # e^{−(σ−μ)h} − e^{−(σ+μ)h}
+        mu, sg, w, ho = np.sqrt(-s[ovr]), sigma[ovr], omega[ovr], h[ovr]
+        e1 = np.exp(-w * w / (sg + mu) * ho)                  # e^{−(σ−μ)h}, σ − μ = ω²/(σ+μ)
+        diff = -e1 * np.expm1(-2 * mu * ho)                   # e^{−(σ−μ)h} − e^{−(σ+μ)h}
         A[ovr], B[ovr] = e1 - 0.5 * diff, diff / (2 * mu)
     return A + sigma * B, B, -omega * omega * B, A - sigma * B
 
@@ -186,7 +256,8 @@ class ModalStepper(Stepper):
         None keeps every mode.
 
     ``options`` are not used (there are no tolerances); ``nfev`` counts the evaluations of the
-    equations made to build the modes (2n + 5) and for a new base angle (2), none per step.
+    equations made to build the modes (3, once per system: the basis is kept in ``system.cache``) and for
+    a new base angle (1), none per step.
     """
 
     _state = ("_t", "_eta", "_deta", "_p")
@@ -202,7 +273,6 @@ class ModalStepper(Stepper):
         self._keep = keep
         self._Phi, self._w, self._z = basis.phi_modes[:, keep], basis.omega[keep], basis.zeta[keep]
         self._Phi_static = basis.phi_modes[:, ~keep] / basis.omega[~keep] ** 2
-        self._PhiT_M = basis.phi_modes.T @ basis.M              # η = Φᵀ M q
         self._cache, built = {}, basis.evaluations
         super().__init__(system, t0, q0, y0, options, method)
         self._sys.nfev += built
@@ -234,7 +304,7 @@ class ModalStepper(Stepper):
     def _start(self, t, q, y):
         p = self._forcing()
         self._t, self._p = t, p
-        self._eta, self._deta = (self._PhiT_M @ q)[self._keep], (self._PhiT_M @ y)[self._keep]
+        self._eta, self._deta = self.basis.to_modal(q)[self._keep], self.basis.to_modal(y)[self._keep]
 
     def refresh(self):
         """The base piece changed at t with the state continuous: take its load."""
@@ -265,6 +335,25 @@ class ModalStepper(Stepper):
         e, de = self._eta - eta_p, self._deta
         self._eta, self._deta = eta_p + (T11 * e + T12 * de), T21 * e + T22 * de
         self._t = t_target
+
+    def trajectory(self, times, weights=None):
+        """Advance through ``times`` [s] (ascending, ≥ t, shape (m,)) under the current base piece in
+        one vectorised exact update, and return (Q, Y): q and y at each time, shapes (m, n), or
+        ``weights`` @ q and ``weights`` @ y, shapes (m, r), for weights of shape (r, n). O(n_modes m)
+        for the modal coordinates, plus the readout; the stepper ends at times[-1]."""
+        h = np.asarray(times, float) - self._t
+        k = self._w.size
+        T11, T12, T21, T22 = transition(self._w[:, None], self._z[:, None], h[None, :])
+        eta_p = self._p[self._keep] / (self._w * self._w)
+        e, de = (self._eta - eta_p)[:, None], self._deta[:, None]
+        eta, deta = eta_p[:, None] + (T11 * e + T12 * de), T21 * e + T22 * de
+        static = self._Phi_static @ self._p[~self._keep]
+        Phi = self._Phi if weights is None else weights @ self._Phi
+        static = static if weights is None else weights @ static
+        self._eta, self._deta, self._t = eta[:, -1].copy(), deta[:, -1].copy(), float(times[-1])
+        if k == 0:
+            return np.broadcast_to(static, (h.size, static.size)).copy(), np.zeros((h.size, static.size))
+        return (Phi @ eta).T + static, (Phi @ deta).T
 
     def _state_body(self):
         """t [s], modal coordinates η and rates η̇ of the kept modes, the modal force p and the cutoff."""

@@ -51,9 +51,10 @@ def _transmitted(model, ev: Evaluation, m: Motion) -> np.ndarray:
     return outboard_sum(inertia - external_wrenches(model, ev.kin))
 
 
-def joint_loads(model, ev: Evaluation, m: Motion) -> np.ndarray:
-    """Force and moment about Q_i that S_{i-1} exerts on S_i, in S_{i-1} axes, shape (N, 6) [N, N.m]."""
-    f = _transmitted(model, ev, m)
+def joint_loads(model, ev: Evaluation, m: Motion, f: np.ndarray | None = None) -> np.ndarray:
+    """Force and moment about Q_i that S_{i-1} exerts on S_i, in S_{i-1} axes, shape (N, 6) [N, N.m];
+    ``f``: the transmitted wrenches about the origin, (N, 6), when already known."""
+    f = _transmitted(model, ev, m) if f is None else f
     Q = ev.kin.r_O[:-1] + np.einsum("iab,ib->ia", ev.kin.R[:-1], model.zeta)
     moment = f[:, :3] - cross(Q, f[:, 3:])
     RT = np.linalg.inv(ev.kin.R[:-1])
@@ -102,8 +103,8 @@ def outputs(model, ev: Evaluation, q: np.ndarray, y: np.ndarray) -> Outputs:
     """All observables of the state (q, y) whose right-hand side evaluation is ``ev``."""
     m = evaluate_motion(model, ev, q, y)
     R0, O0, v0, _ = base_twist(ev.base)
-    loads = joint_loads(model, ev, m)
-    f1 = _transmitted(model, ev, m)[0]
+    f = _transmitted(model, ev, m)
+    loads, f1 = joint_loads(model, ev, m, f), f[0]
     return Outputs(m.r_tip, m.v_tip, m.a_tip, R0.T @ (m.r_tip - O0), loads[0], loads,
                    kinetic_energy(model, m), strain_energy(model, q), float(f1 @ v0),
                    -float(np.sum(model.C * model.expand(y) ** 2)))

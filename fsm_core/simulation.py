@@ -26,6 +26,7 @@ from .errors import FsmError, require
 from .guard import EnergyGuard, check_extent
 from .integrate import LINEAR_METHODS, METHODS, make_stepper
 from .kane import speed_jump
+from .modal import modal_basis
 from .kinematics import base_twist
 from .model import SegmentModel
 from .outputs import Outputs, contact_state, outputs
@@ -114,19 +115,22 @@ class Simulation:
             integrator = _auto_integrator(model, piece)
         self.integrator = integrator
         if q0 is None or y0 is None:
-            q_eq, y_eq = self._initial_state(t0, piece(t0), initial, release_force)
+            initial_state = self._linear_initial_state if integrator in LINEAR_METHODS else self._initial_state
+            q_eq, y_eq = initial_state(t0, piece(t0), initial, release_force)
             q0 = q_eq if q0 is None else q0
             y0 = y_eq if y0 is None else y0
         if integrator in FIXED_STEP and step is None:
             step = 1.0 / highest_frequency(model)
         self._stepper = make_stepper(self.system, t0, q0, y0, method=integrator, rtol=rtol, atol=atol,
                                      max_step=max_step, step=step, rho_inf=rho_inf, cutoff=cutoff)
-        self._cache = None
-        out = self.outputs()
-        self._tip0 = out.r_tip.copy()
+        self._cache, self._tip0_value, self._start = None, None, (t0, self.q, self.y, piece)
         # the exact modal update cannot diverge: no guard, and no full evaluation per step for it
-        self._guard = None if integrator in LINEAR_METHODS else \
-            EnergyGuard.start(model, _energy(out), out.power_base, piece(t0))
+        if integrator in LINEAR_METHODS:
+            self._guard = None
+        else:
+            out = self.outputs()
+            self._tip0_value = out.r_tip.copy()
+            self._guard = EnergyGuard.start(model, _energy(out), out.power_base, piece(t0))
 
     def _initial_state(self, t0: float, b: BaseState, initial: str,
                        release_force: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -138,6 +142,17 @@ class Simulation:
         q0 = equilibrium(held, still)
         return q0, self._jump(t0, q0, np.zeros(n), still, b)
 
+    def _linear_initial_state(self, t0: float, b: BaseState, initial: str,
+                              release_force: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_initial_state` of a linear ("exact") scene from its modal basis, with no further
+        evaluation: K q0 = f0 − b a_b, and the strike of a moving base M Δy = −b v_b."""
+        if any(release_force):
+            return self._initial_state(t0, b, initial, release_force)     # refused there: axial has no y, z
+        basis = modal_basis(self.system, b.phi)
+        if initial == "comoving":
+            return basis.static(b.a), np.zeros(self.model.n_dof)
+        return basis.static(0.0), basis.jump(b.v)
+
     def _jump(self, t: float, q, y, old: BaseState, new: BaseState) -> np.ndarray:
         """Speeds after the base twist changes from ``old`` to ``new`` at the same base pose."""
         old = old._replace(x=new.x, phi=new.phi)
@@ -146,6 +161,15 @@ class Simulation:
             return np.asarray(y, dtype=float)
         ev = BeamSystem(self.model, lambda _: old).evaluate(t, q, y)
         return y + speed_jump(self.model, ev.kin, ev.alpha, dv0)
+
+    @property
+    def _tip0(self) -> np.ndarray:
+        """Tip position [m] at t0, shape (3,), the origin of ``x_tip``: evaluated at the first use."""
+        if self._tip0_value is None:
+            t0, q0, y0, piece = self._start
+            system = BeamSystem(self.model, piece, "kane")
+            self._tip0_value = outputs(self.model, system.evaluate(t0, q0, y0), q0, y0).r_tip.copy()
+        return self._tip0_value
 
     @property
     def t(self) -> float:
@@ -211,6 +235,33 @@ class Simulation:
             self._guard = self._guard.advance(self.t - t_start, _energy(out), out.power_base,
                                               self.system.base(self.t), self.t)
             check_extent(self.model.spec.length, out.tip_in_base, self.t)
+
+    def trajectory(self, times, weights=None) -> tuple[np.ndarray, np.ndarray]:
+        """Advance through ``times`` [s] (ascending, ≥ t, shape (m,)) and return (Q, Y): q and y at each
+        time, shapes (m, n), or ``weights`` @ q and ``weights`` @ y, shapes (m, r), for ``weights`` of shape
+        (r, n) (for the axial chain, a row of ones gives Σu, the tip's displacement from the base).
+
+        The "exact" stepper evaluates all the times of one base piece in one vectorised update, with no
+        loop over them; the others take :meth:`step_to` to each time, energy guard included.
+        """
+        times = np.asarray(times, dtype=float)
+        if not (times.ndim == 1 and times.size > 0 and np.all(np.isfinite(times)) and times[0] >= self.t
+                and np.all(np.diff(times) >= 0)):
+            require(False, "times", io.short(times.tolist()),
+                    f"it must be a non-empty ascending array of finite times >= the current time {self.t} s")
+        n = self.model.n_dof
+        W = None if weights is None else np.atleast_2d(np.asarray(weights, dtype=float))
+        require(W is None or (W.ndim == 2 and W.shape[1] == n and np.all(np.isfinite(W))), "weights",
+                None if W is None else W.shape, f"it must be a finite array of shape (r, {n})")
+        crosses = self._samples is not None and np.any(
+            (self._samples.times > self.t) & (self._samples.times <= times[-1]))
+        if hasattr(self._stepper, "trajectory") and not crosses:
+            return self._stepper.trajectory(times, W)
+        Q, Y = np.empty((times.size, n)), np.empty((times.size, n))
+        for k, t in enumerate(times):
+            self.step_to(float(t))
+            Q[k], Y[k] = self.q, self.y
+        return (Q, Y) if W is None else (Q @ W.T, Y @ W.T)
 
     def outputs(self) -> Outputs:
         """Observables of the current state (kept until the state or the base changes)."""
@@ -313,7 +364,7 @@ class Simulation:
         except BaseException:
             self.system.base = old
             raise
-        self._sample, self._tip0, self._guard = sample, tip0, guard
+        self._sample, self._tip0_value, self._guard = sample, tip0, guard
 
 
 def _auto_integrator(model: SegmentModel, piece) -> str:

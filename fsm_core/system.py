@@ -66,6 +66,7 @@ class BeamSystem:
         # α of the axial chain is the composite masses, whatever the state: assembled and factored once
         self._constant_alpha = model.dofs == "axial" and not model.linear_rotations
         self._factored: tuple | None = None
+        self.cache: dict = {}                   # constants derived from the model (fsm_core.modal's basis)
 
     def evaluate(self, t: float, q: np.ndarray, y: np.ndarray) -> Evaluation:
         """Kinematics, α (21), h (22), F (15) and ẏ from (23) at time ``t``; on the recursive path
@@ -105,6 +106,15 @@ class BeamSystem:
             return F - h
         kin = forward(self.model, q, y, self.base(t))
         return generalized_forces(self.model, kin, q, y) - inertia_bias(self.model, kin)
+
+    def mass_and_unbalanced(self, t: float, q: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """α (21), shape (n, n), formed anew from the state's kinematics, and F − h (15, 22), shape (n,), at
+        one state, without solving for ẏ: the terms that the linear ("exact") model is read from."""
+        if self.model.linear_rotations:
+            alpha, h, F = small_angle_equations(self.model, self.base(t), q, y)
+            return alpha, F - h
+        kin = forward(self.model, q, y, self.base(t))
+        return mass_matrix(self.model, kin), generalized_forces(self.model, kin, q, y) - inertia_bias(self.model, kin)
 
     def ydot(self, t: float, q: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Generalized accelerations ẏ, shape (n,)."""

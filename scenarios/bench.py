@@ -97,6 +97,18 @@ def ours(n_segments: int, integrator: str = "exact", rtol: float = 1e-8, readout
     return {"x": x, "wall": time.perf_counter() - start, "setup": setup}
 
 
+def ours_trajectory(n_segments: int) -> dict:
+    """Our exact chain read out by :meth:`Simulation.trajectory`: every sample of the run in one
+    vectorised modal update, x_tip = x_b + Σu − Σu(0) through a weight row of ones."""
+    start = time.perf_counter()
+    model = paper_chain(n_segments)[0]
+    sim = Simulation(model, BasePiece(0.0, BaseState(0.0, V_BASE, 0.0), "taylor"), integrator="exact")
+    setup = time.perf_counter() - start
+    q0_sum = float(np.sum(sim.q))
+    tip, _ = sim.trajectory(GRID, np.ones((1, model.n_dof)))
+    return {"x": V_BASE * GRID + tip[:, 0] - q0_sum, "wall": time.perf_counter() - start, "setup": setup}
+
+
 def ours_stepper(n_segments: int) -> dict:
     """The exact modal stepper alone (fsm_core.integrate.make_stepper), without Simulation's per-step
     outputs and energy guard: what the modal update itself costs. Same x_tip readout (x_b + Σu)."""
@@ -200,9 +212,13 @@ def _search(run, settings, x_ref, tol: float, limit: float = RUN_LIMIT):
     return None
 
 
-def _best_of(run, setting, first: dict, repeat: int) -> dict:
-    """The fastest of ``repeat`` runs of a setting (the first one is the search's)."""
-    runs = [first] + [run(setting) for _ in range(repeat - 1)]
+def _fastest(run, repeat: int, first: dict | None = None, budget: float = 0.5, cap: int = 40) -> dict:
+    """The fastest of ``repeat`` runs of ``run()`` (``first``, the search's run, counts as one), and of more,
+    up to ``cap``, while they add up to less than ``budget`` [s]: a millisecond run on a shared machine needs
+    many tries before one is undisturbed. Every method, ours and the peers', is timed this way."""
+    runs = [first] if first is not None else []
+    while len(runs) < repeat or (len(runs) < cap and sum(r["wall"] for r in runs) < budget):
+        runs.append(run())
     return min(runs, key=lambda r: r["wall"])
 
 
@@ -235,12 +251,15 @@ def paper_table(sizes=(10, 100, 1000), quick: bool = False, repeat: int = 2) -> 
     for n in sizes:
         print(f"  paper chain N = {n}")
         ref = ours_exact(n)
-        exact = min([ref] + [ours_exact(n) for _ in range(repeat - 1)], key=lambda r: r["wall"])
+        exact = _fastest(lambda: ours_exact(n), repeat, ref)
         block = [_row(n, "ours", "exact (modal)", "none (reference)", 0.0, exact)]
-        bare = ours_stepper(n)
+        traj = _fastest(lambda: ours_trajectory(n), repeat)
+        block.append(_row(n, "ours", "exact, Simulation.trajectory (vectorised)", "none",
+                          relative_error(traj["x"], ref["x"]), traj))
+        bare = _fastest(lambda: ours_stepper(n), repeat)
         block.append(_row(n, "ours", "exact, stepper alone (no guard)", "none", relative_error(bare["x"], ref["x"]),
                           bare))
-        scal = ours_exact(n, readout="scalars")
+        scal = _fastest(lambda: ours_exact(n, readout="scalars"), repeat)
         block.append(_row(n, "ours", "exact, sim.scalars() readout", "none", relative_error(scal["x"], ref["x"]),
                           scal))
         if n <= 100:
@@ -253,7 +272,7 @@ def paper_table(sizes=(10, 100, 1000), quick: bool = False, repeat: int = 2) -> 
             print(f"    rk45/dop853 skipped at N = {n}: stiff (ω_max·T ≈ 1e4), minutes per run")
         for peer, method, run, settings, label in _peer_methods(n, quick):
             found = _search(run, settings, ref["x"], TOL_PAPER)
-            res = _best_of(run, found[0], found[1], repeat) if found else None
+            res = _fastest(lambda: run(found[0]), repeat, found[1]) if found else None
             block.append(_row(n, peer, method, label.format(found[0]) if found else "not reached",
                               found[2] if found else float("nan"), res))
         peers = [r["wall_s"] for r in block if r["peer"] != "ours" and np.isfinite(r["wall_s"])]

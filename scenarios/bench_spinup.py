@@ -3,34 +3,62 @@
 The tip deflection at 5 s, 10 s and at its minimum, against a converged reference: our exact-rotation chain
 at N = 4, 8, 16 extrapolated in N (Richardson, with the order measured from the three), cross-checked
 against Exudyn's geometrically exact 2-D beam. Only the first 10 s are run (the minimum is at t ≈ 6.8 s).
+
+Every family is searched on a grid and :func:`cheapest` picks, per tolerance, the cheapest row meeting it:
+ours with radau (the reference's runs), generalized-α (step h) and BDF (rtol), raw and Richardson in N;
+Exudyn's beams (element, N, dt); MuJoCo's rigid-link hinge chain (:func:`mujoco_spin`: N, integrator, dt
+halved until the error meets 1e-3 or stops falling), raw and Richardson in N. The winners are re-timed
+(best of ``repeat``) for every family alike: the machine is shared.
 """
 
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
-from fsm_core import FsmError
+from fsm_core import FsmError, Simulation, discretise
 
 from .bench_common import exudyn_settings, have, quiet_exudyn
-from .spinup import SPINUP, run_spinup
+from .spinup import SPINUP, base_angle, run_spinup
 
-__all__ = ["spinup_table", "cheapest", "richardson", "measured_order", "ours_spin", "exudyn_spin"]
+__all__ = ["cheapest", "exudyn_spin", "hinge_chain_xml", "hub_rate", "measured_order", "mujoco_spin", "ours_spin",
+           "ours_spin_with", "richardson", "spinup_table"]
 
 
 SPIN_STOP, SPIN_TIMES = 10.0, (5.0, 10.0)        # [s] first 10 s of the 20 s case: the minimum is at ≈ 6.8 s
 SPIN_QUICK_STOP, SPIN_QUICK_TIMES = 1.0, (0.5, 1.0)
+SPIN_DT_OUT = 0.1                  # [s] output grid of every model (run_spinup's): the minimum is taken on it
+TOLERANCES = (1e-2, 1e-3)
+REPEAT = 3                         # the winners' wall time: best of REPEAT runs
+#: our fast families: integrator -> (row label, setting format, settings full, settings quick)
+OURS_GRID = {"generalized_alpha": ("gen.-alpha", "h = {:g} s, rho_inf 0.8", (0.1, 0.05, 0.025), (0.05, 0.025)),
+             "bdf": ("BDF", "bdf rtol {:.0e}", (1e-1, 1e-2, 1e-3), (1e-2,))}
+OURS_PAIRS, OURS_QUICK_PAIRS = ((3, 6), (4, 8), (6, 12), (8, 16)), ((2, 4),)
+OURS_WORK_LIMIT = 20_000           # rhs evaluations per 0.1 s output step: beyond, the setting counts as failed
+MJ_INTEGRATORS = ("Euler", "implicitfast", "RK4")
+MJ_SIZES, MJ_QUICK_SIZES = (4, 8, 16, 32), (2, 4, 8)
+MJ_HALVINGS = 12                   # dt = 0.1 s / 2^k, k = 0..12 (down to 24 µs)
+MJ_RUN_LIMIT = 20.0                # [s] a MuJoCo run costing more ends its halving search
+HUB_ARMATURE = 1e9                 # [kg m²] hub joint armature: 2.5e6 × the beam's 400 kg m² about the hub
 
 
 def _theta(t: float) -> float:
     """Spin-up angle θ(t) [rad] (:func:`scenarios.spinup.base_angle`), in plain floats: Exudyn calls it
     from C++ hundreds of times per step (its numerical Jacobian), so a BaseState there costs seconds."""
-    import math
     if t <= 15.0:
         w = 2 * math.pi / 15
         return 0.4 * (t * t / 2 + (math.cos(w * t) - 1) / (w * w))
     return 6.0 * t - 45.0
+
+
+def hub_rate(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """θ(t) [rad] and θ̇(t) [rad/s] of the spin-up law on an array of times ``t`` [s], each shape t.shape."""
+    t, w = np.asarray(t, dtype=float), 2 * np.pi / 15
+    theta = np.where(t <= 15.0, 0.4 * (t * t / 2 + (np.cos(w * t) - 1) / w**2), 6.0 * t - 45.0)
+    return theta, np.where(t <= 15.0, 0.4 * (t - np.sin(w * t) / w), 6.0)
 
 
 def spin_quantities(t: np.ndarray, w: np.ndarray, times) -> np.ndarray:
@@ -41,10 +69,26 @@ def spin_quantities(t: np.ndarray, w: np.ndarray, times) -> np.ndarray:
 def ours_spin(n_segments: int, stop: float, times, rtol: float = 1e-6) -> dict:
     """Our exact-rotation planar chain (radau, :func:`scenarios.spinup.run_spinup`)."""
     start = time.perf_counter()
-    run = run_spinup(n_segments, "exact", stop=stop, dt=0.1, rtol=rtol)
+    run = run_spinup(n_segments, "exact", stop=stop, dt=SPIN_DT_OUT, rtol=rtol)
     if run["failure"]:
         raise FsmError(f"spin-up N = {n_segments}: {run['failure']}")
     return {"q": spin_quantities(run["t"], run["w_tip"], times), "wall": time.perf_counter() - start}
+
+
+def ours_spin_with(n_segments: int, stop: float, times, integrator: str, setting: float) -> dict:
+    """Our exact-rotation chain as :func:`ours_spin` with another integrator: "generalized_alpha" (``setting``
+    is the step h [s], ρ∞ = 0.8) or an adaptive one ("bdf", "radau": ``setting`` is rtol, atol = 1e-3 rtol).
+    Raises FsmError beyond OURS_WORK_LIMIT evaluations per output step."""
+    start = time.perf_counter()
+    model = discretise(replace(SPINUP, n_segments=n_segments, rotations="exact"))
+    opts = {"step": setting} if integrator == "generalized_alpha" else {"rtol": setting, "atol": setting * 1e-3}
+    sim = Simulation(model, base_angle, integrator=integrator, initial="comoving", **opts)
+    t = np.arange(0.0, stop + SPIN_DT_OUT / 2, SPIN_DT_OUT)
+    w = np.zeros(t.size)                                  # "comoving", no load: undeflected at t = 0
+    for k in range(1, t.size):
+        sim.step_to(float(t[k]), max_evaluations=OURS_WORK_LIMIT)
+        w[k] = sim.outputs().tip_in_base[1]
+    return {"q": spin_quantities(t, w, times), "wall": time.perf_counter() - start}
 
 
 def exudyn_spin(n_elements: int, steps: int, stop: float, times, element: str = "gebeam") -> dict:
@@ -94,6 +138,65 @@ def exudyn_spin(n_elements: int, steps: int, stop: float, times, element: str = 
     return {"q": spin_quantities(d[:, 0], w, times), "wall": time.perf_counter() - start}
 
 
+def hinge_chain_xml(n_links: int, integrator: str, dt: float, armature: float = HUB_ARMATURE) -> str:
+    """MJCF of the spin-up beam as ``n_links`` rigid links on a hub, planar (hinges about z), no gravity.
+
+    Link i (length l = L/N, mass ρA·l, I_zz = ρA·l³/12 + ρI·l about its centre) hangs from a hinge at its
+    root with stiffness EI/l and springref 0; the root hinge carries 2EI/l, the half link to the first mass
+    centre (our chain's "centroid" placement, README). The hub is a hinge with a huge ``armature`` [kg m²],
+    so a torque armature·α drives it at α whatever the beam's reaction (relative error ≈ 4e2/armature).
+    Inextensible and shear-rigid: it converges to Euler–Bernoulli, not to our shear-flexible chain.
+    """
+    s, l = SPINUP, SPINUP.length / n_links
+    m = s.rhoA * l
+    izz = m * l * l / 12 + s.rhoI * l
+    body = ""
+    for i in reversed(range(n_links)):
+        k = (2.0 if i == 0 else 1.0) * s.EI_z / l
+        body = (f'<body pos="{0.0 if i == 0 else l!r} 0 0"><joint type="hinge" axis="0 0 1" stiffness="{k!r}" '
+                f'springref="0"/><inertial pos="{l / 2!r} 0 0" mass="{m!r}" diaginertia="{izz!r} {izz!r} {izz!r}"/>'
+                f'{body}</body>')
+    return (f'<mujoco><option timestep="{dt!r}" integrator="{integrator}" gravity="0 0 0"><flag contact="disable"/>'
+            f'</option><worldbody><body><joint type="hinge" axis="0 0 1" armature="{armature!r}"/>'
+            f'<inertial pos="0 0 0" mass="1" diaginertia="1 1 1"/>{body}</body></worldbody></mujoco>')
+
+
+def mujoco_spin(n_links: int, integrator: str, dt: float, stop: float, times, reset: bool = True) -> dict:
+    """MuJoCo run of :func:`hinge_chain_xml`: the hub follows θ(t) as exactly as MuJoCo lets it.
+
+    Each step applies the hub torque armature·(θ̇(t+dt) − θ̇(t))/dt (the step's mean acceleration) and, with
+    ``reset``, first sets the hub angle and rate to θ(t), θ̇(t). The tip deflection in the hub frame is
+    l Σ_i sin(φ_i), φ_i = Σ_{j≤i} q_j (the hinge angles). ``dt`` [s] must divide SPIN_DT_OUT. Returns q,
+    wall, and track_rad: the largest |hub angle − θ| at a step's end [rad]; q = inf if MuJoCo diverged.
+    """
+    import mujoco
+    start = time.perf_counter()
+    model = mujoco.MjModel.from_xml_string(hinge_chain_xml(n_links, integrator, dt))
+    data, l = mujoco.MjData(model), SPINUP.length / n_links
+    per, steps = int(round(SPIN_DT_OUT / dt)), int(round(stop / dt))
+    theta, rate = hub_rate(np.arange(steps + 1) * dt)
+    torque = HUB_ARMATURE * np.diff(rate) / dt
+    w, track, bad = np.zeros(steps // per + 1), 0.0, mujoco.mjtWarning.mjWARN_BADQACC
+    handler = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda message: None)      # no MUJOCO_LOG.TXT in the working directory
+    try:
+        for k in range(steps):
+            if reset:
+                data.qpos[0], data.qvel[0] = theta[k], rate[k]
+            data.qfrc_applied[0] = torque[k]
+            mujoco.mj_step(model, data)
+            track = max(track, abs(data.qpos[0] - theta[k + 1]))
+            if (k + 1) % per == 0:
+                if data.warning[bad].number:                   # diverged: MuJoCo reset the state
+                    return {"q": np.full(len(times) + 1, np.inf), "wall": time.perf_counter() - start,
+                            "track_rad": np.inf}
+                w[(k + 1) // per] = l * np.sum(np.sin(np.cumsum(data.qpos[1:])))
+    finally:
+        mujoco.set_mju_user_warning(handler)
+    return {"q": spin_quantities(np.arange(w.size) * SPIN_DT_OUT, w, times), "wall": time.perf_counter() - start,
+            "track_rad": track}
+
+
 def richardson(coarse: np.ndarray, fine: np.ndarray, p) -> np.ndarray:
     """Extrapolation to N → ∞ from N and 2N with order ``p``: fine + (fine − coarse)/(2^p − 1)."""
     return fine + (fine - coarse) / (2.0 ** np.asarray(p) - 1)
@@ -109,6 +212,12 @@ def _spin_error(q: np.ndarray, ref: np.ndarray) -> float:
     return float(np.max(np.abs(q - ref) / np.abs(ref)))
 
 
+def _row(model: str, n, setting: str, q: np.ndarray, ref: np.ndarray, runs: list[dict], reruns) -> dict:
+    """A table row; ``reruns`` (callables returning a run) re-time it, ``runs`` give its wall time."""
+    return {"model": model, "N": n, "setting": setting, "error": _spin_error(q, ref),
+            "wall_s": sum(r["wall"] for r in runs), "_rerun": list(reruns)}
+
+
 def _ours_spin_rows(sizes, stop, times, ref, runs, quick) -> list[dict]:
     """Raw and Richardson (p = 2, the rigid-segment chain's order) rows of our chain at two tolerances."""
     families = {1e-6: runs}
@@ -116,17 +225,103 @@ def _ours_spin_rows(sizes, stop, times, ref, runs, quick) -> list[dict]:
         families[1e-4] = {n: ours_spin(n, stop, times, rtol=1e-4) for n in sizes}
     rows = []
     for rtol, fam in families.items():
-        rows += [{"model": "ours, exact rotations", "N": n, "setting": f"radau rtol {rtol:.0e}",
-                  "error": _spin_error(fam[n]["q"], ref), "wall_s": fam[n]["wall"]} for n in sizes]
+        rerun = {n: (lambda n=n, r=rtol: ours_spin(n, stop, times, rtol=r)) for n in sizes}
+        rows += [_row("ours, exact rotations", n, f"radau rtol {rtol:.0e}", fam[n]["q"], ref, [fam[n]], [rerun[n]])
+                 for n in sizes]
         for a, b in zip(sizes, sizes[1:]):
-            extrap = richardson(fam[a]["q"], fam[b]["q"], 2.0)
-            rows.append({"model": "ours + Richardson in N (p = 2)", "N": f"{a}+{b}", "setting": f"radau rtol {rtol:.0e}",
-                         "error": _spin_error(extrap, ref), "wall_s": fam[a]["wall"] + fam[b]["wall"]})
+            rows.append(_row("ours + Richardson in N (p = 2)", f"{a}+{b}", f"radau rtol {rtol:.0e}",
+                             richardson(fam[a]["q"], fam[b]["q"], 2.0), ref, [fam[a], fam[b]], [rerun[a], rerun[b]]))
     return rows
 
 
-def spinup_table(quick: bool = False) -> tuple[list[dict], dict]:
-    """Rows (model, N, setting, error, wall_s) of table 2 and the reference (values, order, cross-check)."""
+def _ours_grid_rows(stop, times, ref, quick) -> list[dict]:
+    """Our fast families (OURS_GRID) on the grid of settings × N, raw and Richardson in N (p = 2)."""
+    pairs = OURS_QUICK_PAIRS if quick else OURS_PAIRS
+    sizes, rows = sorted({n for pair in pairs for n in pair}), []
+    for integrator, (label, fmt, full, short) in OURS_GRID.items():
+        for setting in short if quick else full:
+            run = {n: (lambda n=n, i=integrator, s=setting: ours_spin_with(n, stop, times, i, s)) for n in sizes}
+            got = {}
+            for n in sizes:
+                try:
+                    got[n] = run[n]()
+                except FsmError as err:
+                    print(f"  spin-up ours {label} N = {n} {fmt.format(setting)}: failed ({err})")
+                    continue
+                rows.append(_row(f"ours, {label}", n, fmt.format(setting), got[n]["q"], ref, [got[n]], [run[n]]))
+            rows += [_row(f"ours + Richardson in N (p = 2), {label}", f"{a}+{b}", fmt.format(setting),
+                          richardson(got[a]["q"], got[b]["q"], 2.0), ref, [got[a], got[b]], [run[a], run[b]])
+                     for a, b in pairs if a in got and b in got]
+            print(f"  spin-up ours {label} {fmt.format(setting)}: {sum(g['wall'] for g in got.values()):.1f} s")
+    return rows
+
+
+def _mujoco_runs(n, integrator, stop, times, ref, tol) -> dict:
+    """{dt: run} of the halving search: dt = 0.1 s/2^k until the error is below ``tol``, stops falling
+    (within 10 % of the last finite one: dt-converged, the chain's own error left) or a run exceeds
+    MJ_RUN_LIMIT."""
+    runs, last = {}, np.inf
+    for k in range(MJ_HALVINGS + 1):
+        dt = SPIN_DT_OUT / 2**k
+        runs[dt] = r = mujoco_spin(n, integrator, dt, stop, times)
+        err = _spin_error(r["q"], ref)
+        if err < tol or r["wall"] > MJ_RUN_LIMIT or (last < 1.0 and err > 0.9 * last):
+            break
+        last = err if err < 1.0 else np.inf             # an error above 100 %: unstable, not yet converging
+    return runs
+
+
+def _mujoco_spin_rows(stop, times, ref, quick, info) -> list[dict]:
+    """MuJoCo hinge-chain rows per (N, integrator, dt) of the halving search, Richardson in N (p = 2) at a
+    common dt, and the model difference: RK4 at its finest common dt on the three finest N, extrapolated
+    with the measured order, against our reference."""
+    sizes, rows, track = MJ_QUICK_SIZES if quick else MJ_SIZES, [], {}
+    for integrator in MJ_INTEGRATORS:
+        runs = {n: _mujoco_runs(n, integrator, stop, times, ref, min(TOLERANCES)) for n in sizes}
+        for a, b in reversed(list(zip(sizes, sizes[1:]))):   # the coarse chain at the fine one's dts
+            runs[a].update({dt: mujoco_spin(a, integrator, dt, stop, times) for dt in runs[b] if dt not in runs[a]})
+        rerun = lambda n, dt, i=integrator: (lambda: mujoco_spin(n, i, dt, stop, times))
+        for n in sizes:
+            rows += [_row("MuJoCo hinge chain", n, f"{integrator} dt = {dt:.3g} s", r["q"], ref, [r], [rerun(n, dt)])
+                     for dt, r in runs[n].items()]
+            track[f"{integrator}_N{n}"] = float(max(r["track_rad"] for r in runs[n].values() if _sane(r, ref)))
+        for a, b in zip(sizes, sizes[1:]):
+            rows += [_row("MuJoCo hinge chain + Richardson in N (p = 2)", f"{a}+{b}", f"{integrator} dt = {dt:.3g} s",
+                          richardson(runs[a][dt]["q"], runs[b][dt]["q"], 2.0), ref, [runs[a][dt], runs[b][dt]],
+                          [rerun(a, dt), rerun(b, dt)]) for dt in runs[b] if _sane(runs[a][dt], ref)
+                     and _sane(runs[b][dt], ref)]
+        print(f"  spin-up MuJoCo {integrator}: {sum(r['wall'] for n in sizes for r in runs[n].values()):.1f} s")
+        if integrator == "RK4":
+            info.update(_model_difference(runs, sizes[-3:], ref))
+    info["mujoco_hub_tracking_rad"] = track
+    return rows
+
+
+def _sane(run: dict, ref: np.ndarray) -> bool:
+    """Whether a run is stable: its error is below 100 % (an unstable step gives inf or far more)."""
+    return _spin_error(run["q"], ref) < 1.0
+
+
+def _model_difference(runs, sizes, ref) -> dict:
+    """The hinge chain extrapolated in N (three sizes, measured order) at the finest dt all three share."""
+    common = set.intersection(*({dt for dt, r in runs[n].items() if _sane(r, ref)} for n in sizes))
+    if not common:
+        return {}
+    dt = min(common)
+    q = [runs[n][dt]["q"] for n in sizes]
+    p = measured_order(*q)
+    extrap = richardson(q[1], q[2], p)
+    print(f"  MuJoCo hinge chain N = {sizes} RK4 dt = {dt:.3g} s extrapolated (p = {np.round(p, 2).tolist()}) "
+          f"against our reference: {_spin_error(extrap, ref):.2e}")
+    return {"mujoco_extrapolated_m": extrap.tolist(), "mujoco_order": p.tolist(), "mujoco_dt_s": dt,
+            "mujoco_model_difference": _spin_error(extrap, ref)}
+
+
+def spinup_table(quick: bool = False, repeat: int | None = None) -> tuple[list[dict], dict]:
+    """Rows (model, N, setting, error, wall_s) of table 2 and the reference (values, order, cross-checks).
+
+    The cheapest row of each family per tolerance is re-timed, best of ``repeat`` (default REPEAT, 1 when
+    ``quick``)."""
     stop, times = (SPIN_QUICK_STOP, SPIN_QUICK_TIMES) if quick else (SPIN_STOP, SPIN_TIMES)
     sizes = (2, 4, 8) if quick else (4, 8, 16)
     runs = {n: ours_spin(n, stop, times) for n in sizes}
@@ -135,15 +330,16 @@ def spinup_table(quick: bool = False) -> tuple[list[dict], dict]:
     q = [runs[n]["q"] for n in sizes]
     p = measured_order(*q)
     ref = richardson(q[1], q[2], p)
-    rows = _ours_spin_rows(sizes, stop, times, ref, runs, quick)
+    rows = _ours_spin_rows(sizes, stop, times, ref, runs, quick) + _ours_grid_rows(stop, times, ref, quick)
     info = {"stop_s": stop, "times_s": list(times), "reference_m": ref.tolist(), "order": p.tolist(),
             "ours_m": {str(n): r["q"].tolist() for n, r in runs.items()}}
-    if have("exudyn"):
-        rows += _exudyn_spin_rows(stop, times, ref, quick, info)
-    else:
-        print("  exudyn is not installed (pip install fsm-beam[bench]): spin-up peer skipped")
-    print("  MuJoCo hinge chain for the spin-up: not implemented")
-    return rows, info
+    for peer, table in (("exudyn", _exudyn_spin_rows), ("mujoco", _mujoco_spin_rows)):
+        if have(peer):
+            rows += table(stop, times, ref, quick, info)
+        else:
+            print(f"  {peer} is not installed (pip install fsm-beam[bench]): spin-up peer skipped")
+    _retime(rows, (1 if quick else REPEAT) if repeat is None else repeat)
+    return [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows], info
 
 
 def _exudyn_spin_rows(stop, times, ref, quick, info) -> list[dict]:
@@ -162,8 +358,8 @@ def _exudyn_spin_rows(stop, times, ref, quick, info) -> list[dict]:
             continue
         got[element, n, sps] = r
         print(f"  spin-up Exudyn {element} N = {n} dt = {1 / sps:g} s: {r['wall']:.1f} s")
-        rows.append({"model": names[element], "N": n, "setting": f"gen.-alpha dt = {1 / sps:g} s",
-                     "error": _spin_error(r["q"], ref), "wall_s": r["wall"]})
+        rows.append(_row(names[element], n, f"gen.-alpha dt = {1 / sps:g} s", r["q"], ref, [r],
+                         [lambda e=element, n=n, sps=sps: exudyn_spin(n, int(sps * stop), stop, times, e)]))
         info.setdefault("exudyn_m", {})[f"{element}_N{n}_dt{1 / sps:g}"] = r["q"].tolist()
     keys = [("gebeam", n, sps) for n in pair for sps in (80, 160)]
     if all(k in got for k in keys):
@@ -171,21 +367,49 @@ def _exudyn_spin_rows(stop, times, ref, quick, info) -> list[dict]:
         cross = richardson(*in_dt, 2.0)
         info["exudyn_extrapolated_m"] = cross.tolist()
         info["crosscheck_discrepancy"] = _spin_error(cross, ref)
-        rows.append({"model": "Exudyn BeamGeometricallyExact2D + Richardson in dt and N", "N": f"{pair[0]}+{pair[1]}",
-                     "setting": "dt = 0.0125 + 0.00625 s", "error": info["crosscheck_discrepancy"],
-                     "wall_s": sum(got[k]["wall"] for k in keys)})
+        rows.append(_row("Exudyn BeamGeometricallyExact2D + Richardson in dt and N", f"{pair[0]}+{pair[1]}",
+                         "dt = 0.0125 + 0.00625 s", cross, ref, [got[k] for k in keys],
+                         [lambda e=e, n=n, sps=sps: exudyn_spin(n, int(sps * stop), stop, times, e)
+                          for e, n, sps in keys]))
         print(f"  cross-check: Exudyn extrapolated against our reference: {info['crosscheck_discrepancy']:.2e}")
     return rows
 
 
-def cheapest(rows: list[dict], tolerances=(1e-2, 1e-3)) -> list[dict]:
-    """Per model family and tolerance, the cheapest row whose error is below it (table 2's summary)."""
+def _family(row: dict) -> str:
+    """Model family of a row: its model name before " +" (Richardson) and "," (variant)."""
+    return row["model"].split(" +")[0].split(",")[0]
+
+
+def _winners(rows: list[dict], tol: float) -> dict:
+    """{family: the cheapest row whose error is below ``tol``, or None}, families in table order."""
+    out = {}
+    for family in dict.fromkeys(_family(r) for r in rows):
+        ok = [r for r in rows if _family(r) == family and r["error"] < tol]
+        out[family] = min(ok, key=lambda r: r["wall_s"]) if ok else None
+    return out
+
+
+def _retime(rows: list[dict], repeat: int, tolerances=TOLERANCES) -> None:
+    """Each family's winner per tolerance: wall_s becomes the best of ``repeat`` runs (in place)."""
+    for tol in tolerances:
+        for best in _winners(rows, tol).values():
+            if best is not None and repeat > 1 and not best.get("_retimed"):
+                walls = [sum(run()["wall"] for run in best["_rerun"]) for _ in range(repeat - 1)]
+                best["wall_s"], best["_retimed"] = min(best["wall_s"], *walls), True
+
+
+def cheapest(rows: list[dict], tolerances=TOLERANCES) -> list[dict]:
+    """Per tolerance and model family, the cheapest row whose error is below it (table 2's summary), with
+    ratio_to_best_peer: its wall time over that of the cheapest family other than ours (the issue's goal
+    is ours ≤ 1)."""
     out = []
     for tol in tolerances:
-        for family in dict.fromkeys(r["model"].split(" +")[0].split(",")[0] for r in rows):
-            ok = [r for r in rows if r["model"].startswith(family) and r["error"] < tol]
-            best = min(ok, key=lambda r: r["wall_s"]) if ok else None
+        win = _winners(rows, tol)
+        peers = [b["wall_s"] for f, b in win.items() if f != "ours" and b is not None]
+        best_peer = min(peers) if peers else float("nan")
+        for family, best in win.items():
+            wall = best["wall_s"] if best else float("nan")
             out.append({"tolerance": tol, "family": family, "cheapest": f"{best['model']} N = {best['N']}, "
                         f"{best['setting']}" if best else "not reached", "error": best["error"] if best else
-                        float("nan"), "wall_s": best["wall_s"] if best else float("nan")})
+                        float("nan"), "wall_s": wall, "ratio_to_best_peer": wall / best_peer})
     return out

@@ -251,3 +251,92 @@ def test_non_modal_damping_is_refused():
     damped = type(model)(**{**model.__dict__, "C": C})
     with pytest.raises(FsmError, match="damping is not modal"):
         ModalStepper(BeamSystem(damped, CAM), 0.0, np.zeros(damped.n_dof), np.zeros(damped.n_dof))
+
+
+# --- the chain's structured modes, the linear initial state and the vectorised trajectory -------------------
+
+DAMPED = replace(ROD, n_segments=7, tip_mass=0.05, damping_ratio=0.03, gravity=(9.81, 0.0, 0.0))
+
+
+def test_chain_modes_equal_the_dense_generalized_eigenproblem():
+    """The tridiagonal solve in base-relative positions gives eigh(K, M)'s frequencies and mass-normalised
+    modes of the joint-coordinate problem, and the modal damping of Φᵀ C Φ."""
+    model = discretise(DAMPED)
+    basis = Simulation(model, CAM, integrator="exact")._stepper.basis
+    lam = scipy.linalg.eigh(basis.K, basis.M, eigvals_only=True)
+    assert np.allclose(basis.omega ** 2, lam, rtol=1e-12, atol=0)
+    Phi = basis.phi_modes
+    assert np.allclose(Phi.T @ basis.M @ Phi, np.eye(model.n_dof), rtol=0, atol=1e-12)
+    assert np.allclose(Phi.T @ basis.K @ Phi, np.diag(lam), rtol=0, atol=1e-12 * lam[-1])
+    D = Phi.T @ basis.C @ Phi
+    assert np.allclose(D, np.diag(2 * basis.zeta * basis.omega), rtol=1e-10, atol=1e-9 * np.max(np.abs(D)))
+    q = np.random.default_rng(3).normal(size=model.n_dof)
+    assert np.allclose(basis.to_modal(q), Phi.T @ basis.M @ q, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("initial", ["rest", "comoving"])
+def test_linear_initial_state_equals_the_general_one(initial):
+    """K q0 = f0 − b a_b and M Δy = −b v_b equal statics.equilibrium and Kane's impulsive speed jump."""
+    model = discretise(DAMPED)
+    base = BasePiece(0.0, BaseState(0.01, 2.0, 3e3), "taylor")
+    exact = Simulation(model, base, integrator="exact", initial=initial)
+    general = Simulation(model, base, integrator="rk45", initial=initial)
+    for a, b in ((exact.q, general.q), (exact.y, general.y)):
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * max(np.max(np.abs(b)), 1e-300))
+    assert exact.scalars()["x_tip"] == 0.0 and exact.scalars()["F_base"] == pytest.approx(
+        general.scalars()["F_base"], rel=1e-12)
+
+
+@pytest.mark.parametrize("cutoff", [None, 2e5])
+def test_trajectory_equals_stepping_to_each_time(cutoff):
+    """One vectorised update over all times equals step_to from time to time, and the simulation then
+    continues from the last time as the stepped one does."""
+    model = discretise(DAMPED)
+    times = np.linspace(0.0, 4e-4, 41)
+    fast = Simulation(model, CAM, integrator="exact", cutoff=cutoff)
+    Q, Y = fast.trajectory(times)
+    stepped = Simulation(model, CAM, integrator="exact", cutoff=cutoff)
+    rows = []
+    for t in times:
+        stepped.step_to(float(t))
+        rows.append(np.concatenate((stepped.q, stepped.y)))
+    rows = np.array(rows)
+    n = model.n_dof
+    assert np.allclose(Q, rows[:, :n], rtol=0, atol=1e-12 * np.max(np.abs(rows[:, :n])))
+    assert np.allclose(Y, rows[:, n:], rtol=0, atol=1e-12 * np.max(np.abs(rows[:, n:])))
+    tip, tip_rate = fast.trajectory([5e-4], np.ones((1, n)))
+    stepped.step_to(5e-4)
+    assert tip[0, 0] == pytest.approx(np.sum(stepped.q), rel=1e-12)
+    assert tip_rate[0, 0] == pytest.approx(np.sum(stepped.y), rel=1e-11, abs=1e-12)
+
+
+def test_trajectory_of_a_stepping_integrator_and_a_sampled_base_loops_over_step_to():
+    samples = SampledBase(np.array([0.0, 3e-5, 6e-5]), np.array([[0.0, 1.0, 1e2], [3e-5, 1.5, -2e2], [1e-4, 0.5, 0.0]]))
+    model = discretise(replace(ROD, n_segments=4))
+    times = np.linspace(1e-5, 1e-4, 10)
+    for integrator, base in (("rk4", CAM), ("exact", samples)):
+        Q, _ = Simulation(model, base, integrator=integrator, step=1e-7).trajectory(times)
+        sim = Simulation(model, base, integrator=integrator, step=1e-7)
+        for k, t in enumerate(times):
+            sim.step_to(float(t))
+            assert np.array_equal(Q[k], sim.q), (integrator, t)
+
+
+@pytest.mark.parametrize("times", [[], [2e-5, 1e-5], [np.nan], [-1.0]])
+def test_trajectory_refuses_bad_times(times):
+    sim = Simulation(discretise(replace(ROD, n_segments=3)), CAM, integrator="exact")
+    with pytest.raises(FsmError, match="times"):
+        sim.trajectory(times)
+
+
+def test_trajectory_refuses_misshapen_weights():
+    sim = Simulation(discretise(replace(ROD, n_segments=3)), CAM, integrator="exact")
+    with pytest.raises(FsmError, match=r"weights.*shape \(r, 3\)"):
+        sim.trajectory([1e-5], np.ones((1, 4)))
+
+
+def test_a_turned_axial_chain_equals_tight_rk45():
+    """Base angle φ = 0.7 rad, base accelerating along the inertial x axis: the chain takes a_b cos φ."""
+    base = BasePiece(0.0, BaseState(0.0, 1.0, 4e3, phi=0.7), "taylor")
+    assert compare(discretise(replace(ROD, n_segments=4, dofs="axial", gravity=(3.0, 9.81, 0.0))), base, 1e-4,
+                   1e-5) < 1e-9
