@@ -71,7 +71,8 @@ class CamDrive(Fmi2Slave):
 
     def _build(self) -> Drive:
         """The CamDrive the parameters describe (raises FsmError naming a bad parameter)."""
-        profile = CamProfile(omega=self.omega_set, **{name: getattr(self, name) for name in CAM_PARAMETERS})
+        # CamProfile's own constant speed is not used (the drive sets the speed): any valid value will do
+        profile = CamProfile(omega=1.0, **{name: getattr(self, name) for name in CAM_PARAMETERS})
         omega0 = None if self.omega0 < 0 else self.omega0
         return Drive(profile, self.J, self.c_m, self.omega_set, omega0, t0=self._t0)
 

@@ -62,7 +62,7 @@ class ModalBasis:
     phi_modes : ndarray, shape (n, n)
         Mass-normalised mode shapes, one per column.
     evaluations : int
-        Evaluations of the equations it took (3).
+        Evaluations of the equations it took (2: at rest, and the linearity check).
 
     How the terms are found. One evaluation at rest gives α = M and F − h = f0. The axial chain's joint
     springs and dampers act on its own coordinates, so K and C are the diagonal joint constants, and
@@ -256,7 +256,7 @@ class ModalStepper(Stepper):
         None keeps every mode.
 
     ``options`` are not used (there are no tolerances); ``nfev`` counts the evaluations of the
-    equations made to build the modes (3, once per system: the basis is kept in ``system.cache``) and for
+    equations made to build the modes (2, once per system: the basis is kept in ``system.cache``) and for
     a new base angle (1), none per step.
     """
 

@@ -20,14 +20,15 @@ from typing import Callable
 import numpy as np
 
 from . import state_io as io
+from .axial_outputs import axial_scalars, collinear, origin_of
 from .base import BasePiece, BaseState, SampledBase, as_piece
 from .discretise import discretise
 from .errors import FsmError, require
 from .guard import EnergyGuard, check_extent
 from .integrate import LINEAR_METHODS, METHODS, make_stepper
 from .kane import speed_jump
-from .modal import modal_basis
 from .kinematics import base_twist
+from .modal import modal_basis
 from .model import SegmentModel
 from .outputs import Outputs, contact_state, outputs
 from .statics import equilibrium, highest_frequency
@@ -124,6 +125,7 @@ class Simulation:
         self._stepper = make_stepper(self.system, t0, q0, y0, method=integrator, rtol=rtol, atol=atol,
                                      max_step=max_step, step=step, rho_inf=rho_inf, cutoff=cutoff)
         self._cache, self._tip0_value, self._start = None, None, (t0, self.q, self.y, piece)
+        self._origin = (piece(t0).x, float(np.sum(self.q)))      # of x_tip, for fsm_core.axial_outputs
         # the exact modal update cannot diverge: no guard, and no full evaluation per step for it
         if integrator in LINEAR_METHODS:
             self._guard = None
@@ -272,7 +274,12 @@ class Simulation:
         return self._cache[1]
 
     def scalars(self) -> dict[str, float]:
-        """The scalar outputs named in :data:`SCALARS` at the current time."""
+        """The scalar outputs named in :data:`SCALARS` at the current time; for the "exact" integrator on a
+        collinear chain in closed form (:mod:`fsm_core.axial_outputs`), else from :meth:`outputs`."""
+        if self._guard is None and self.integrator in LINEAR_METHODS:
+            base = self.system.base(self.t)
+            if collinear(self.model, base):
+                return axial_scalars(self.model, self.q, self.y, self._stepper.ydot, base, self._origin)
         out = self.outputs()
         return {"x_tip": out.r_tip[0] - self._tip0[0], "v_tip": out.v_tip[0], "a_tip": out.a_tip[0],
                 "w_tip_y": out.tip_in_base[1], "w_tip_z": out.tip_in_base[2], "F_base": out.base_load[0],
@@ -364,6 +371,8 @@ class Simulation:
         except BaseException:
             self.system.base = old
             raise
+        if not np.array_equal(tip0, self._tip0):
+            self._origin = origin_of(self.model, float(tip0[0]))
         self._sample, self._tip0_value, self._guard = sample, tip0, guard
 
 

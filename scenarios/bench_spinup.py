@@ -389,13 +389,18 @@ def _winners(rows: list[dict], tol: float) -> dict:
     return out
 
 
-def _retime(rows: list[dict], repeat: int, tolerances=TOLERANCES) -> None:
-    """Each family's winner per tolerance: wall_s becomes the best of ``repeat`` runs (in place)."""
+def _retime(rows: list[dict], repeat: int, tolerances=TOLERANCES, budget: float = 0.5, cap: int = 40) -> None:
+    """Each family's winner per tolerance: wall_s becomes the fastest of ``repeat`` runs (its first one
+    counts), and of more, up to ``cap``, while they add up to less than ``budget`` [s] (in place), as the
+    paper table times every method (:func:`scenarios.bench._fastest`)."""
     for tol in tolerances:
         for best in _winners(rows, tol).values():
-            if best is not None and repeat > 1 and not best.get("_retimed"):
-                walls = [sum(run()["wall"] for run in best["_rerun"]) for _ in range(repeat - 1)]
-                best["wall_s"], best["_retimed"] = min(best["wall_s"], *walls), True
+            if best is None or repeat < 2 or best.get("_retimed"):
+                continue
+            walls = [best["wall_s"]]
+            while len(walls) < repeat or (len(walls) < cap and sum(walls) < budget):
+                walls.append(sum(run()["wall"] for run in best["_rerun"]))
+            best["wall_s"], best["_retimed"] = min(walls), True
 
 
 def cheapest(rows: list[dict], tolerances=TOLERANCES) -> list[dict]:

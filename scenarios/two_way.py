@@ -354,3 +354,248 @@ def step_jacobian(model, z: np.ndarray, t: float, dt: float, ordering: str) -> n
 def spectral_radius(model, z: np.ndarray, t: float, dt: float, ordering: str) -> float:
     """Largest |eigenvalue| of the one-step map: > 1 means a perturbation grows every step."""
     return float(np.max(np.abs(np.linalg.eigvals(step_jacobian(model, z, t, dt, ordering)))))
+
+
+def frozen_growth(ref: Monolithic, sol, t: float) -> float:
+    """Largest real part [1/s] of the eigenvalues of the monolithic ODE linearised at sol(t): the rate at
+    which the physics itself lets a perturbation grow (F s'' < 0 is a negative stiffness in theta)."""
+    z = sol.sol(t)
+    scale = np.concatenate([np.full(ref.model.n_dof, 1e-6), np.full(ref.model.n_dof, 1e-3), [1e-2, 1e-2]])
+    eps = 1e-6 * np.maximum(np.abs(z), scale)
+    A = np.column_stack([(ref.rhs(t, z + e) - ref.rhs(t, z - e)) / (2 * e[i])
+                         for i, e in enumerate(np.diag(eps))])
+    return float(np.max(np.linalg.eigvals(A).real))
+
+
+def numerical_radius(ref: Monolithic, sol, points: dict, dt: float, ordering: str) -> float:
+    """max over the operating points of rho(one-step map) / max(1, exp(sigma dt)): above 1 the scheme makes a
+    perturbation grow faster than the frozen physics does. ``points`` maps t to (scheme state, sigma)."""
+    return max(spectral_radius(ref.model, z, t, dt, ordering) / max(1.0, math.exp(sigma * dt))
+               for t, (z, sigma) in points.items())
+
+
+def predicted_limit(radius, steps, rel: float = 0.02) -> tuple[float, list]:
+    """First step where ``radius(dt)`` exceeds 1: scanned over ``steps`` (increasing), then bisected in
+    log dt to ``rel``. Returns (limit [s], [(dt, radius)] of every evaluation)."""
+    seen = [(dt, radius(dt)) for dt in steps]
+    above = [i for i, (_, r) in enumerate(seen) if r > 1.0]
+    if not above or above[0] == 0:
+        return float("nan"), seen
+    lo, hi = seen[above[0] - 1][0], seen[above[0]][0]
+    while hi / lo > 1 + rel:
+        mid = math.sqrt(lo * hi)
+        r = radius(mid)
+        seen.append((mid, r))
+        lo, hi = (mid, hi) if r <= 1.0 else (lo, mid)
+    return math.sqrt(lo * hi), sorted(seen)
+
+
+def horizon_growth(ref: Monolithic, sol, grid: dict, dt: float, ordering: str) -> float:
+    """ln of the growth of a perturbation over the run by the frozen maps: sum over the steps of
+    ln(numerical radius), as (1/dt) times the trapezoidal integral of ln(radius(t)) over the points of
+    ``grid`` (t -> (scheme state, sigma)), spread over [0, T_END] (ln radius = 0 at both ends: s' = 0)."""
+    ts = [0.0, *grid, T_END]
+    ln_r = [0.0, *(math.log(numerical_radius(ref, sol, {t: grid[t]}, dt, ordering)) for t in grid), 0.0]
+    return float(np.trapezoid(ln_r, ts) / dt)
+
+
+def horizon_limit(ref: Monolithic, sol, grid: dict, ordering: str, error_per_step: float, steps, rel: float):
+    """Finite-run prediction: the first step where the coupling error, error_per_step * dt (first order,
+    from the error study), times the run's growth exp(horizon_growth) reaches UNSTABLE_ERROR."""
+    excess = lambda dt: math.exp(horizon_growth(ref, sol, grid, dt, ordering)) * error_per_step * dt / UNSTABLE_ERROR
+    return predicted_limit(excess, steps, rel)
+
+
+# ---------------------------------------------------------------- the study
+
+FULL = {"error_steps": (2.5e-6, 5e-6, 1e-5, 2e-5, 4e-5), "points": (3e-3, 4.5e-3, 6e-3, 7.5e-3),
+        "scan": tuple(np.geomspace(5e-6, 2e-4, 14)), "rel": 0.02,
+        "horizon": tuple(np.linspace(1e-3, 9e-3, 9)), "horizon_scan": tuple(np.geomspace(2e-5, 2e-4, 7))}
+SHORT = {"error_steps": (1e-5, 2e-5, 4e-5), "points": (3e-3, 6e-3),
+         "scan": tuple(np.geomspace(1e-5, 1.6e-4, 5)), "rel": 0.1, "horizon": None}
+
+
+def order(steps, errs) -> float:
+    """Observed order: slope of log(error) against log(step), least squares."""
+    return float(np.polyfit(np.log(steps), np.log(errs), 1)[0])
+
+
+def _ensure_fmus(dist: Path, log) -> None:
+    import build_fmu
+    for model in ("FiniteSegmentBeam", "CamDrive"):
+        if not build_fmu.is_current(model, dist):
+            log(f"building {build_fmu.build(model, dist)}")
+
+
+def error_study(dist: Path, ref: Monolithic, sol, steps, log=print) -> dict:
+    """(b): errors of both orderings at each step, their orders and wall times."""
+    out = {}
+    for ordering in ORDERINGS:
+        runs = []
+        for dt in steps:
+            rows, failure, wall = run_fmu(dist, ordering, dt)
+            e = errors(rows, ref, sol)
+            runs.append({"dt": dt, "failure": failure, "wall_time_s": wall, **e})
+            log(f"{ordering:12s} dt = {dt:.3g} s: " + ", ".join(f"{k} {v:.3g}" for k, v in e.items())
+                + f" ({wall:.1f} s)")
+        orders = {k: order(steps, [r[k] for r in runs]) for k in SIGNALS}
+        out[ordering] = {"runs": runs, "orders": orders}
+    return out
+
+
+def limit_study(dist: Path, ref: Monolithic, sol, lo: float, hi: float, rel: float, log=print) -> dict:
+    """(c): the largest stable step of each ordering, bisected over FMU runs."""
+    out = {}
+    for ordering in ORDERINGS:
+        def stable(dt):
+            rows, failure, _ = run_fmu(dist, ordering, dt)
+            return is_stable(rows, failure, ref, sol)
+        start = time.perf_counter()
+        log(f"{ordering}: bisecting the stable step in [{lo:g}, {hi:g}] s")
+        ok, bad = bisect_limit(stable, lo, hi, rel, log)
+        out[ordering] = {"largest_stable_s": ok, "smallest_unstable_s": bad, "limit_s": math.sqrt(ok * bad),
+                         "wall_time_s": time.perf_counter() - start}
+    return out
+
+
+def prediction_study(ref: Monolithic, sol, cfg: dict, errs: dict, log=print) -> dict:
+    """(d): the numerical spectral radius against dt and its first crossing of 1, per ordering; with
+    cfg["horizon"] also the finite-run prediction of :func:`horizon_limit`."""
+    points = {t: (reference_state(ref, sol, t), frozen_growth(ref, sol, t)) for t in cfg["points"]}
+    log("frozen physical growth rates [1/s]: " + ", ".join(f"t = {t * 1e3:g} ms: {s:.1f}"
+                                                           for t, (_, s) in points.items()))
+    out = {"points_s": list(points), "sigma_per_s": [s for _, s in points.values()]}
+    for ordering in ORDERINGS:
+        start = time.perf_counter()
+        limit, seen = predicted_limit(lambda dt: numerical_radius(ref, sol, points, dt, ordering), cfg["scan"],
+                                      cfg["rel"])
+        out[ordering] = {"predicted_limit_s": limit, "radius": [[dt, r] for dt, r in seen],
+                         "wall_time_s": time.perf_counter() - start}
+        log(f"{ordering}: predicted limit {limit:.4g} s ({time.perf_counter() - start:.1f} s)")
+        if cfg.get("horizon"):
+            out[ordering].update(_horizon(ref, sol, cfg, errs[ordering]["runs"], ordering, log))
+    return out
+
+
+def _horizon(ref, sol, cfg, runs, ordering, log) -> dict:
+    """The finite-run prediction, with the first-order error constant of the smallest step."""
+    start = time.perf_counter()
+    grid = {t: (reference_state(ref, sol, t), frozen_growth(ref, sol, t)) for t in cfg["horizon"]}
+    per_step = max(runs[0][k] for k in SIGNALS) / runs[0]["dt"]
+    limit, seen = horizon_limit(ref, sol, grid, ordering, per_step, cfg["horizon_scan"], 0.05)
+    log(f"{ordering}: finite-run prediction {limit:.4g} s ({time.perf_counter() - start:.1f} s)")
+    return {"horizon_limit_s": limit, "error_per_step_per_s": per_step,
+            "horizon_excess": [[dt, r] for dt, r in seen], "horizon_wall_time_s": time.perf_counter() - start}
+
+
+def study(out: Path, short: bool = False, dist: Path = Path("dist"), plot: bool = True, log=print) -> dict:
+    """Run (a)-(e) and write two_way_errors.csv, two_way_radius.csv, summary.json and two_way_coupling.png."""
+    cfg = SHORT if short else FULL
+    out.mkdir(parents=True, exist_ok=True)
+    _ensure_fmus(dist, log)
+    ref = Monolithic(beam_model(), make_drive())
+    start = time.perf_counter()
+    sol = ref.solve(T_END)
+    mono_wall = time.perf_counter() - start
+    log(f"monolithic reference: {sol.nfev} evaluations, {mono_wall:.1f} s")
+    errs = error_study(dist, ref, sol, cfg["error_steps"], log)
+    pred = prediction_study(ref, sol, cfg, errs, log)
+    lo, hi = cfg["error_steps"][-1], 4 * max(cfg["scan"])
+    limits = limit_study(dist, ref, sol, lo, hi, cfg["rel"], log)
+    summary = _summary(ref, sol, mono_wall, errs, limits, pred, short)
+    _write_csv(out, errs, pred)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    if plot:
+        _plot(out / "two_way_coupling.png", errs, limits, pred)
+    return summary
+
+
+def _summary(ref, sol, mono_wall, errs, limits, pred, short) -> dict:
+    r = ref.sample(sol, np.linspace(0.0, T_END, 201))
+    return {
+        "short": short, "t_end_s": T_END, "J_kg_m2": J, "c_m_N_m_s_per_rad": C_M, "omega_set_rad_per_s": OMEGA_SET,
+        "n_segments": N_SEGMENTS, "damping_ratio": DAMPING, "cam": CAM,
+        "rod_mass_kg": float(ref.model.mass.sum()), "reflected_mass_at_mid_rise_kg": J / (2 * CAM["rise"] / math.pi) ** 2,
+        "reference": {"method": "DOP853", "rtol": REF_RTOL, "evaluations": int(sol.nfev), "wall_time_s": mono_wall,
+                      "omega_min_rad_per_s": float(r["omega"].min()), "omega_max_rad_per_s": float(r["omega"].max()),
+                      "F_base_min_N": float(r["F_base"].min()), "F_base_max_N": float(r["F_base"].max())},
+        "errors": errs,
+        "stability": {o: {**limits[o], "predicted_limit_s": pred[o]["predicted_limit_s"],
+                          "measured_over_predicted": limits[o]["limit_s"] / pred[o]["predicted_limit_s"],
+                          "horizon_limit_s": pred[o].get("horizon_limit_s"),
+                          "measured_over_horizon": limits[o]["limit_s"] / pred[o]["horizon_limit_s"]
+                          if pred[o].get("horizon_limit_s") else None}
+                      for o in ORDERINGS},
+        "prediction": pred,
+    }
+
+
+def _write_csv(out: Path, errs: dict, pred: dict) -> None:
+    with (out / "two_way_errors.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["ordering", "dt [s]", *(f"error {k} [1]" for k in SIGNALS), "wall time [s]", "failure"])
+        for o in ORDERINGS:
+            for r in errs[o]["runs"]:
+                w.writerow([o, r["dt"], *(r[k] for k in SIGNALS), r["wall_time_s"], r["failure"] or ""])
+    with (out / "two_way_radius.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["ordering", "dt [s]", "numerical spectral radius [1]"])
+        for o in ORDERINGS:
+            w.writerows([o, dt, r] for dt, r in pred[o]["radius"])
+
+
+def _plot(path: Path, errs: dict, limits: dict, pred: dict) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (ax_e, ax_r) = plt.subplots(1, 2, figsize=(11, 4.5))
+    for o, color in zip(ORDERINGS, ("C0", "C1")):
+        runs = errs[o]["runs"]
+        dts = [r["dt"] * 1e6 for r in runs]
+        for k, style in zip(SIGNALS, ("-o", "--s", ":^")):
+            ax_e.loglog(dts, [r[k] for r in runs], style, color=color, ms=4,
+                        label=f"{o}, {k} (order {errs[o]['orders'][k]:.2f})")
+        radius = np.array(pred[o]["radius"])
+        ax_r.semilogx(radius[:, 0] * 1e6, radius[:, 1], "-o", color=color, ms=3, label=f"{o}: linear map")
+        ax_r.axvline(pred[o]["predicted_limit_s"] * 1e6, color=color, ls=":", lw=1.2,
+                     label=f"{o}: radius = 1 at {pred[o]['predicted_limit_s'] * 1e6:.1f} µs")
+        if pred[o].get("horizon_limit_s"):
+            ax_r.axvline(pred[o]["horizon_limit_s"] * 1e6, color=color, ls="-.", lw=1,
+                         label=f"{o}: finite-run prediction {pred[o]['horizon_limit_s'] * 1e6:.1f} µs")
+        ax_r.axvline(limits[o]["limit_s"] * 1e6, color=color, ls="--", lw=1.5,
+                     label=f"{o}: measured limit {limits[o]['limit_s'] * 1e6:.1f} µs")
+    ax_r.axhline(1.0, color="k", lw=0.8)
+    ax_e.set_xlabel("communication step dt [µs]")
+    ax_e.set_ylabel("max |co-sim − monolithic| / peak [1]")
+    ax_e.set_title("Error against the monolithic reference (0–10 ms)", fontsize=10)
+    ax_e.legend(fontsize=7)
+    ax_r.set_xlabel("communication step dt [µs]")
+    ax_r.set_ylabel("spectral radius of the step map / physical growth [1]")
+    ax_r.set_title("Stability: linear step map and FMU runs (bisection)", fontsize=10)
+    ax_r.set_ylim(0.9, 1.5)
+    ax_r.legend(fontsize=7)
+    fig.suptitle(f"Two-way cam drive: J = {J:g} kg·m², c_m = {C_M:g} N·m·s/rad, paper rod N = {N_SEGMENTS}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--short", action="store_true", help="the CI version: fewer steps, coarser bisection")
+    parser.add_argument("--out", type=Path, default=Path("results/two_way"))
+    parser.add_argument("--dist", type=Path, default=Path("dist"), help="where the FMUs are (built if stale)")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    s = study(args.out, args.short, args.dist)
+    for o in ORDERINGS:
+        st = s["stability"][o]
+        print(f"{o}: largest stable step {st['largest_stable_s'] * 1e6:.2f} µs (measured), predicted "
+              f"{st['predicted_limit_s'] * 1e6:.2f} µs; orders " +
+              ", ".join(f"{k} {v:.2f}" for k, v in s["errors"][o]["orders"].items()))
+    print(f"wrote {args.out} in {time.perf_counter() - start:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

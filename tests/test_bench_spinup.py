@@ -19,7 +19,8 @@ BETA1_L = 1.8751040687   # first root of cos βL cosh βL = −1 (clamped-free E
 def rigid_link_chain(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Mass and stiffness matrices, shape (n, n), of the planar hinge chain linearised about the straight
     cantilever (hub fixed), in the relative hinge angles q: link i turns by φ_i = Σ_{j≤i} q_j, its centre
-    moves sideways by y_i = l Σ_{j<i} φ_j + (l/2) φ_i, so T = ½ Σ (m ẏ_i² + I_zz φ̇_i²), V = ½ Σ k_j q_j²."""
+    moves sideways by y_i = l Σ_{j<i} φ_j + (l/2) φ_i, so T = ½ Σ (m ẏ_i² + I_zz φ̇_i²) and
+    V = ½ Σ k_j q_j² (k_1 = 2EI/l, the others EI/l)."""
     s, l = SPINUP, SPINUP.length / n
     m, izz, k = s.rhoA * l, s.rhoA * l**3 / 12 + s.rhoI * l, s.EI_z / l
     B = l * (np.tril(np.ones((n, n)), -1) + 0.5 * np.eye(n))
@@ -37,7 +38,7 @@ def test_rigid_link_chain_converges_to_the_euler_bernoulli_cantilever():
     """The hand-derived chain's ω1 → 1.8751² √(EI/ρA L⁴) at O(1/N²) (centroid spring placement)."""
     s = SPINUP
     w_eb = BETA1_L**2 * np.sqrt(s.EI_z / (s.rhoA * s.length**4))
-    err = [np.sqrt(scipy.linalg.eigh(*rigid_link_chain(n), eigvals_only=True)[0]) / w_eb - 1 for n in (4, 8, 16)]
+    err = [np.sqrt(scipy.linalg.eigh(*rigid_link_chain(n)[::-1], eigvals_only=True)[0]) / w_eb - 1 for n in (4, 8, 16)]
     assert abs(err[2]) < 2e-3
     assert 1.8 < np.log2(abs(err[1] / err[2])) < 2.2
 
@@ -48,7 +49,8 @@ def test_mujoco_hinge_chain_vibrates_at_the_rigid_link_chain_eigenvalue():
     give ω1 of the numpy eigenproblem of rigid_link_chain to 1e-5."""
     import mujoco
     n = 6
-    w2, modes = scipy.linalg.eigh(*rigid_link_chain(n))
+    M, K = rigid_link_chain(n)
+    w2, modes = scipy.linalg.eigh(K, M)
     w1, dt = np.sqrt(w2[0]), 1e-3
     model = mujoco.MjModel.from_xml_string(hinge_chain_xml(n, "RK4", dt))
     data = mujoco.MjData(model)

@@ -1,7 +1,10 @@
 """The "exact" modal stepper: equal to a tight RK45 run, exact over any step, restartable, serializable.
 
 Reference runs use RK45 at rtol 1e-12 on the same Simulation; "exact" must agree to 1e-9, relative to the
-largest value of each compared quantity over the run.
+largest value of each compared quantity over the run. x_tip, which early in a run is 1e-10–1e-8 m, is
+compared on a 1 µm scale at least: the reference reads it through the general outputs as a difference of
+positions a length from the origin, so it holds it to about 1e-16 m only (the exact path's closed-form
+readout, fsm_core.axial_outputs, keeps the difference apart).
 """
 
 import json
@@ -34,7 +37,10 @@ def record(sim, times, drive=None):
     return np.array(rows)
 
 
-def relative_error(a, b, n, floors=(0.0,) * 6):
+X_TIP_FLOOR = 1e-6   # [m] scale of x_tip: the general readout (the RK45 reference) holds it to about 1e-16 m
+
+
+def relative_error(a, b, n, floors=(0.0, 0.0, X_TIP_FLOOR, 0.0, 0.0, 0.0)):
     """Largest difference of q, of y and of each scalar, relative to the largest |b| of that quantity
     (or to its entry of ``floors``, when larger)."""
     groups = [slice(0, n), slice(n, 2 * n)] + [slice(2 * n + k, 2 * n + k + 1) for k in range(4)]
@@ -42,7 +48,7 @@ def relative_error(a, b, n, floors=(0.0,) * 6):
                for g, floor in zip(groups, floors))
 
 
-def compare(model, base, t_end, step, drive=None, floors=(0.0,) * 6, **options):
+def compare(model, base, t_end, step, drive=None, floors=(0.0, 0.0, X_TIP_FLOOR, 0.0, 0.0, 0.0), **options):
     times = step * np.arange(1, int(round(t_end / step)) + 1)
     exact = record(Simulation(model, base, integrator="exact", **options), times, drive)
     ref = record(Simulation(model, base, **TIGHT, **options), times, drive)
@@ -73,7 +79,7 @@ def test_cycloidal_drive_by_set_input_equals_tight_rk45():
         sim.set_input(float(out.s), float(out.v), float(out.a))
 
     base = cam.at(np.linspace(0.0, 1e-4, 101))
-    floors = (0.0, 0.0, 0.0, np.max(np.abs(base.v)), np.max(np.abs(base.a)), 0.0)
+    floors = (0.0, 0.0, X_TIP_FLOOR, np.max(np.abs(base.v)), np.max(np.abs(base.a)), 0.0)
     assert compare(discretise(ROD), None, 1e-4, 5e-6, drive, floors) < 1e-9
 
 
@@ -340,3 +346,50 @@ def test_a_turned_axial_chain_equals_tight_rk45():
     base = BasePiece(0.0, BaseState(0.0, 1.0, 4e3, phi=0.7), "taylor")
     assert compare(discretise(replace(ROD, n_segments=4, dofs="axial", gravity=(3.0, 9.81, 0.0))), base, 1e-4,
                    1e-5) < 1e-9
+
+
+def _general_scalars(sim):
+    """Simulation.scalars() from the full kinematics and Newton–Euler joint loads (fsm_core.outputs)."""
+    out = sim.outputs()
+    return {"x_tip": out.r_tip[0] - sim._tip0[0], "v_tip": out.v_tip[0], "a_tip": out.a_tip[0],
+            "w_tip_y": out.tip_in_base[1], "w_tip_z": out.tip_in_base[2], "F_base": out.base_load[0],
+            "M_base": out.base_load[5], "energy_kinetic": out.energy_kinetic, "energy_strain": out.energy_strain}
+
+
+@pytest.mark.parametrize("placement", ["centroid", "huston"])
+def test_collinear_scalars_equal_the_general_outputs(placement):
+    """The closed-form readout of fsm_core.axial_outputs against the general one, along a damped, loaded
+    run under a changing base input, each quantity relative to its largest value over the run."""
+    model = discretise(replace(DAMPED, placement=placement))
+    sim = Simulation(model, BasePiece(0.0, BaseState(0.0, 2.0, 0.0), "taylor"), integrator="exact")
+    rng = np.random.default_rng(5)
+    fast, general = [], []
+    for k in range(1, 30):
+        sim.set_input(float(rng.normal()) * 1e-3, 2.0 + float(rng.normal()), float(rng.normal()) * 1e4)
+        sim.step_to(k * 1e-5)
+        fast.append(list(sim.scalars().values()))
+        general.append(list(_general_scalars(sim).values()))
+    fast, general = np.array(fast), np.array(general)
+    scale = np.maximum(np.max(np.abs(general), axis=0), 1e-300)
+    assert np.max(np.abs(fast - general) / scale) < 1e-10
+    assert np.all(np.max(np.abs(general), axis=0)[[0, 1, 2, 5, 7, 8]] > 0)        # nothing compared is trivially 0
+
+
+def test_a_turned_chain_reads_its_outputs_in_full():
+    """φ ≠ 0: the tip and the base load are not on one axis, so scalars() takes the general path."""
+    base = BasePiece(0.0, BaseState(0.0, 1.0, 4e3, phi=0.7), "taylor")
+    sim = Simulation(discretise(replace(ROD, n_segments=4, dofs="axial")), base, integrator="exact")
+    sim.step_to(5e-5)
+    assert sim.scalars() == _general_scalars(sim)
+    assert abs(sim.scalars()["M_base"]) > 1e-6           # the lateral constraint force has a moment arm
+
+
+def test_a_loaded_state_keeps_the_origin_of_x_tip():
+    """A state of a run that started elsewhere (another base position) reads the x_tip of that run."""
+    model = discretise(replace(ROD, n_segments=4))
+    a = Simulation(model, BasePiece(0.0, BaseState(0.0, 2.0, 0.0), "taylor"), integrator="exact")
+    a.step_to(5e-5)
+    b = Simulation(model, BasePiece(0.0, BaseState(0.5, 0.0, 0.0), "taylor"), integrator="exact")
+    b.load_state_dict(json.loads(json.dumps(a.state_dict())))
+    assert b.scalars()["x_tip"] == pytest.approx(a.scalars()["x_tip"], rel=0, abs=1e-15)
+    assert b.scalars()["x_tip"] == pytest.approx(_general_scalars(b)["x_tip"], rel=0, abs=1e-15)
