@@ -161,6 +161,8 @@ class Simulation:
         dv0 = base_twist(new)[2] - base_twist(old)[2]
         if not np.any(dv0):
             return np.asarray(y, dtype=float)
+        if self.integrator in LINEAR_METHODS and new.omega == old.omega:     # the linear model's own impulse
+            return y + modal_basis(self.system, new.phi).jump(new.v - old.v)
         ev = BeamSystem(self.model, lambda _: old).evaluate(t, q, y)
         return y + speed_jump(self.model, ev.kin, ev.alpha, dv0)
 
@@ -289,7 +291,7 @@ class Simulation:
     def in_contact(self) -> bool:
         """Whether the follower touches the base (the FMU's ``in_contact``); always True with
         support="prescribed". A method beside :meth:`scalars`, which holds the Real outputs only."""
-        return contact_state(self.model, self.q, self.y)[0]
+        return True if not self.model.contact else contact_state(self.model, self.q, self.y)[0]
 
     def contact_gap(self) -> tuple[float, float]:
         """Gap g = u_x1 [m] between the follower and the cam face (> 0 apart, < 0 penetration) and its
