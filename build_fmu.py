@@ -26,7 +26,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
-FMUS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu", "CamDrive": "cam_drive_fmu"}
+FMUS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu",
+        "CamDrive": "cam_drive_fmu"}
 OPTIONS = {"needsExecutionTool": "false", "canHandleVariableCommunicationStepSize": "true",
            "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "canInterpolateInputs": "false"}
 
@@ -90,7 +91,7 @@ BASE_UNITS = {
     "kg": {"kg": 1}, "kg/m": {"kg": 1, "m": -1}, "kg/m3": {"kg": 1, "m": -3}, "kg.m": {"kg": 1, "m": 1},
     "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2}, "J": {"kg": 1, "m": 2, "s": -2},
     "N.m2": {"kg": 1, "m": 3, "s": -2}, "Pa": {"kg": 1, "m": -1, "s": -2}, "N/m": {"kg": 1, "s": -2},
-    "N.s/m": {"kg": 1, "s": -1},
+    "N.s/m": {"kg": 1, "s": -1}, "kg.m2": {"kg": 1, "m": 2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
 }
 
 

@@ -30,9 +30,8 @@ TABLE = (
     Var("return_law", "String", P, "cycloidal", "", "motion law of the return"),
     Var("phase", "Real", P, 0.0, "rad", "cam angle at the start time"),
     Var("base_radius", "Real", P, 0.05, "m", "base-circle radius", 0.0),
-    # J [kg.m2] and c_m [N.m.s/rad]: units in the descriptions until build_fmu.BASE_UNITS knows them
-    Var("J", "Real", P, 5e-5, "", "moment of inertia of the shaft (cam and rotor) [kg.m2]", 0.0),
-    Var("c_m", "Real", P, 0.025, "", "motor speed gain [N.m.s/rad]: torque c_m (omega_set - omega) (linearised "
+    Var("J", "Real", P, 5e-5, "kg.m2", "moment of inertia of the shaft (cam and rotor)", 0.0),
+    Var("c_m", "Real", P, 0.025, "N.m.s/rad", "motor speed gain: torque c_m (omega_set - omega) (linearised "
         "induction motor or proportional speed control)", 0.0),
     Var("omega_set", "Real", P, 100 * math.pi, "rad/s", "set (synchronous) speed of the motor", 0.0),
     Var("omega0", "Real", P, -1.0, "rad/s", "shaft speed at the start time; a negative value means omega_set"),

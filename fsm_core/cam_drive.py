@@ -16,7 +16,7 @@ Equations (virtual work of the flat-faced translating follower, whose lift s(the
 Follower motion (chain rule): s, v = s' omega, a = s'' omega^2 + s' omega_dot.
 
 A step over [t, t + dt] holds F at the value set at t (zero-order hold, the FMI meaning of an input at the
-communication point). It is integrated by classical RK4 with substeps no longer than
+communication point). It is integrated by classical RK4 (:data:`fsm_core.fixed_step.RK4`) with substeps no longer than
 :meth:`CamDrive.substep` (a cam-angle increment of ``DTHETA_MAX`` rad, a tenth of the motor time constant,
 and a tenth of the period of the load-stiffness oscillation); ``tests/test_two_way.py`` checks one step
 against scipy DOP853 at rtol 1e-12. The outputs at t + dt use that held F for omega_dot.
@@ -31,6 +31,7 @@ import numpy as np
 
 from .cam import CamProfile
 from .errors import FsmError, require
+from .fixed_step import RK4, explicit_rk_step
 
 __all__ = ["CamDrive", "CamDriveOutputs", "DTHETA_MAX", "F_LIMIT"]
 
@@ -117,15 +118,9 @@ class CamDrive:
             h = min(h, 0.1 * math.sqrt(self.J / (abs(F) * self._s2_max)))
         return h
 
-    def _rk4(self, theta: float, omega: float, h: float) -> tuple[float, float]:
-        """One classical RK4 step of (theta, omega) over h [s] with the held force."""
-        f = lambda th, om: self.rates(th, om, self.F)
-        k1 = f(theta, omega)
-        k2 = f(theta + 0.5 * h * k1[0], omega + 0.5 * h * k1[1])
-        k3 = f(theta + 0.5 * h * k2[0], omega + 0.5 * h * k2[1])
-        k4 = f(theta + h * k3[0], omega + h * k3[1])
-        return (theta + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
-                omega + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]))
+    def _rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        """d/dt (theta, omega) with the held force, shape (2,)."""
+        return np.array(self.rates(x[0], x[1], self.F))
 
     def step(self, dt: float) -> None:
         """Advance over [t, t + dt] with F held; on failure the state stays at t and FsmError is raised."""
@@ -133,9 +128,10 @@ class CamDrive:
         n = math.ceil(dt / self.substep(self.F))
         require(n <= MAX_SUBSTEPS, "step_size", dt, f"it needs {n} RK4 substeps here, more than {MAX_SUBSTEPS}: "
                 "take shorter steps")
-        theta, omega, h = self.theta, self.omega, dt / n
-        for _ in range(n):
-            theta, omega = self._rk4(theta, omega, h)
+        x, h = np.array([self.theta, self.omega]), dt / n
+        for j in range(n):
+            x = explicit_rk_step(self._rhs, self.t + j * h, x, h, self._rhs(self.t + j * h, x), RK4)
+        theta, omega = float(x[0]), float(x[1])
         if not (math.isfinite(theta) and math.isfinite(omega) and abs(omega) <= 1e6):
             raise FsmError(f"omega = {omega!r} rad/s at t = {self.t + dt!r} s is not allowed: it must stay finite "
                            "and within [-1e6, 1e6] rad/s; the coupled step diverged (take a shorter step)")

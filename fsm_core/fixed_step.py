@@ -57,6 +57,16 @@ RK4 = ButcherTableau(a=np.array([[0.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0],
                      order=4)
 
 
+def explicit_rk_step(rhs, t, x, h, f0, tableau=RK4):
+    """x after one step h [s] of an explicit Runge-Kutta ``tableau`` on ẋ = rhs(t, x), from (t, x) with
+    f0 = rhs(t, x) already known; x and the result have the same shape (m,)."""
+    k = np.empty((tableau.b.size, x.size))
+    k[0] = f0
+    for i in range(1, tableau.b.size):
+        k[i] = rhs(t + tableau.c[i] * h, x + h * (tableau.a[i, :i] @ k[:i]))
+    return x + h * (tableau.b @ k)
+
+
 class _FixedStep(Stepper):
     """A fixed step h = ``options.step``; ``step_to`` splits the span into ceil(span/h) steps."""
 
@@ -114,12 +124,7 @@ class RungeKuttaStepper(_FixedStep):
         self._f = self._sys.rhs(self._t, self._x)
 
     def _step(self, h, t_new):
-        tab, t, x = self.tableau, self._t, self._x
-        k = np.empty((tab.b.size, x.size))
-        k[0] = self._f
-        for i in range(1, tab.b.size):
-            k[i] = self._sys.rhs(t + tab.c[i] * h, x + h * (tab.a[i, :i] @ k[:i]))
-        x_new = x + h * (tab.b @ k)
+        x_new = explicit_rk_step(self._sys.rhs, self._t, self._x, h, self._f, self.tableau)
         self._f, self._x, self._t = self._sys.rhs(t_new, x_new), x_new, t_new
 
 

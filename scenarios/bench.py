@@ -9,10 +9,13 @@ Three tables, each printed and written to ``OUT/<table>.csv``, all three to ``OU
    tip displacement x_tip is within 1e-3 of the exact N-segment chain (our "exact" modal solution at the
    same N), relative to the peak |x_tip| over 0–1 ms, sampled every 10 µs. Settings are searched by halving
    the step (peers) or dividing rtol by 10 (our adaptive methods).
-2. ``spinup`` (:mod:`scenarios.bench_spinup`): Simo & Vu-Quoc's spin-up (:mod:`scenarios.spinup`), tip deflection at 5 s, 10 s and at its
-   minimum against a converged reference: our exact-rotation chain at N = 4, 8, 16 extrapolated in N
-   (Richardson, with the order measured from the three), cross-checked against Exudyn's geometrically
-   exact 2-D beam. Only the first 10 s are run (the minimum is at t ≈ 6.8 s), to keep the bench short.
+2. ``spinup`` (:mod:`scenarios.bench_spinup`): Simo & Vu-Quoc's spin-up (:mod:`scenarios.spinup`), tip
+   deflection at 5 s, 10 s and at its minimum against a converged reference: our exact-rotation chain at
+   N = 4, 8, 16 extrapolated in N (Richardson, with the order measured from the three), cross-checked
+   against Exudyn's geometrically exact 2-D beam and MuJoCo's rigid-link hinge chain, both extrapolated.
+   Peers: Exudyn (geometrically exact beam, ANCF) and the MuJoCo hinge chain; ``spinup_best`` gives the
+   cheapest run per family and tolerance (1e-2, 1e-3) with its ratio to the best peer. Only the first
+   10 s are run (the minimum is at t ≈ 6.8 s), to keep the bench short.
 3. ``fmu``: 1,000 communication steps of the axial paper case through fmpy against the same steps through
    :class:`fsm_core.Simulation` directly, and the peak RSS of a 1,000-step FMU run at N = 1000.
 
@@ -412,7 +415,8 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 TITLES = {"paper": "Paper chain: cheapest setting for 1e-3 relative tip-displacement error (x_tip, 0–1 ms)",
           "spinup": "Spin-up (first 10 s): worst relative error of w_tip at 5 s, 10 s and its minimum",
           "spinup_best": "Spin-up: cheapest run per model family for 1e-2 and 1e-3 error",
-          "fmu": "FMU loop: µs per communication step, fmpy against fsm_core directly; peak RSS"}
+          "fmu": "FMU loop: µs per communication step through fmpy, against a no-op pythonfmu FMU (the goal: ≤ 1.5×) "
+                 "and against fsm_core directly; peak RSS"}
 
 
 def run_bench(out: Path = Path("results/bench"), quick: bool = False) -> dict:
