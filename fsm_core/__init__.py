@@ -18,7 +18,7 @@ from .kinematics import BaseState, forward, partials
 from .loads import generalized_forces
 from .model import SegmentModel
 from .outputs import Outputs, outputs
-from .simulation import SCALARS, Simulation, SimulationState, simulate
+from .simulation import SCALARS, Simulation, SimulationState, scalars_of, simulate
 from .sizing import Sizing, choose_segments
 from .statics import equilibrium, highest_frequency, linearise, natural_frequencies
 from .system import BeamSystem
@@ -37,7 +37,8 @@ __all__ = [
     # statics and modes
     "equilibrium", "linearise", "natural_frequencies", "highest_frequency",
     # simulation
-    "make_stepper", "Stepper", "METHODS", "Simulation", "SimulationState", "simulate", "SCALARS", "Outputs", "outputs",
+    "make_stepper", "Stepper", "METHODS", "Simulation", "SimulationState", "simulate", "scalars_of", "SCALARS",
+    "Outputs", "outputs",
     # model sizing (issue 5)
     "Sizing", "choose_segments",
     # errors

@@ -34,7 +34,7 @@ from .outputs import Outputs, contact_state, outputs
 from .statics import equilibrium, highest_frequency
 from .system import BeamSystem
 
-__all__ = ["Simulation", "SimulationState", "simulate", "SCALARS", "SIMULATION_FORMAT"]
+__all__ = ["Simulation", "SimulationState", "simulate", "scalars_of", "SCALARS", "SIMULATION_FORMAT"]
 
 log = logging.getLogger("fsm_core")
 
@@ -91,7 +91,7 @@ class Simulation:
     release_force : (float, float)
         Lateral tip force (along the base y and z axes) [N] that holds the beam deflected until t0 and is
         released at t0: the beam starts from that static deflection (free vibration). The model's DOF set
-        must carry the deflection ("planar" or "spatial").
+        must carry the deflection ("planar", "bending" (y only) or "spatial").
     """
 
     def __init__(self, model: SegmentModel, base=None, *, t0: float = 0.0, integrator: str = "rk45",
@@ -282,11 +282,7 @@ class Simulation:
             base = self.system.base(self.t)
             if collinear(self.model, base):
                 return axial_scalars(self.model, self.q, self.y, self._stepper.ydot, base, self._origin)
-        out = self.outputs()
-        return {"x_tip": out.r_tip[0] - self._tip0[0], "v_tip": out.v_tip[0], "a_tip": out.a_tip[0],
-                "w_tip_y": out.tip_in_base[1], "w_tip_z": out.tip_in_base[2], "F_base": out.base_load[0],
-                "M_base": out.base_load[5], "energy_kinetic": out.energy_kinetic,
-                "energy_strain": out.energy_strain}
+        return scalars_of(self.outputs(), self._tip0)
 
     def in_contact(self) -> bool:
         """Whether the follower touches the base (the FMU's ``in_contact``); always True with
@@ -378,6 +374,14 @@ class Simulation:
         self._sample, self._tip0_value, self._guard = sample, tip0, guard
 
 
+def scalars_of(out: Outputs, tip0: np.ndarray) -> dict[str, float]:
+    """The scalar outputs named in :data:`SCALARS` (SI) of ``out``; x_tip from the tip position ``tip0`` [m],
+    shape (3,), at the start."""
+    return {"x_tip": out.r_tip[0] - tip0[0], "v_tip": out.v_tip[0], "a_tip": out.a_tip[0],
+            "w_tip_y": out.tip_in_base[1], "w_tip_z": out.tip_in_base[2], "F_base": out.base_load[0],
+            "M_base": out.base_load[5], "energy_kinetic": out.energy_kinetic, "energy_strain": out.energy_strain}
+
+
 def _auto_integrator(model: SegmentModel, piece) -> str:
     """integrator="auto": "exact" where the scene is linear (an axial chain without contact or base rotation,
     driven by pieces of polynomial motion), else "radau" (the work-precision study's choice for bending and
@@ -398,8 +402,10 @@ def _held(model: SegmentModel, release_force) -> SegmentModel:
     require(np.isfinite(fy) and np.isfinite(fz), "release_force", release_force, "it must be finite [N]")
     if fy == 0.0 and fz == 0.0:
         return model
-    require(model.dofs in ("planar", "spatial"), "release_force", release_force,
-            f"a lateral release needs dofs 'planar' or 'spatial', not {model.dofs!r}")
+    require(model.dofs in ("planar", "bending", "spatial"), "release_force", release_force,
+            f"a lateral release needs dofs 'planar', 'bending' or 'spatial', not {model.dofs!r}")
+    require(model.dofs != "bending" or fz == 0.0, "release_force", release_force,
+            "its z component must be 0 with dofs 'bending' (in-plane only); use 'spatial'")
     fy0, fz0 = model.spec.tip_lateral_force
     spec = dataclasses.replace(model.spec, dofs=model.dofs, tip_lateral_force=(fy0 + fy, fz0 + fz))
     return discretise(spec)

@@ -26,9 +26,9 @@ import numpy as np
 
 import build_fmu
 from .master import Slave, write_csv
-from .scenario import FMU_ADAPTERS, MONOLITHIC_WIRING, Scenario, ScenarioError, fmu_table, load
+from .scenario import FEEDBACK_DRIVERS, FMU_ADAPTERS, MONOLITHIC_WIRING, Scenario, ScenarioError, fmu_table, load
 
-__all__ = ["run", "run_network", "ensure_fmu", "monolithic_reference", "csv_reference"]
+__all__ = ["run", "run_network", "ensure_fmu", "monolithic_reference", "feedback_reference", "csv_reference"]
 
 
 def ensure_fmu(model: str, dist: Path) -> Path:
@@ -167,6 +167,8 @@ def monolithic_reference(scenario: Scenario, times: np.ndarray) -> dict:
 
     beam_i = next(i for i in scenario.fmus.values() if i.fmu == "FiniteSegmentBeam")
     driver = next((i for i in scenario.fmus.values() if i.fmu != "FiniteSegmentBeam"), None)
+    if driver is not None and driver.fmu in FEEDBACK_DRIVERS:
+        return feedback_reference(scenario, beam_i, driver, times)
     law = _driver_law(driver) if driver else None
     wiring = [(MONOLITHIC_WIRING[c.target.split(".")[1]], c.source.split(".")[1], c.gain)
               for c in scenario.connections]
@@ -192,6 +194,37 @@ def monolithic_reference(scenario: Scenario, times: np.ndarray) -> dict:
         elif driver is not None and instance == driver.name and name in driven[0]:
             out[ref] = np.array([float(c[name]) for c in driven])
     return out
+
+
+def feedback_reference(scenario: Scenario, beam_i, drive_i, times: np.ndarray) -> dict:
+    """The recorded variables of a beam on a CamDrive from one ODE for both (:class:`scenarios.two_way.Monolithic`:
+    state (q, y, θ, ω), scipy DOP853 at rtol 1e-8, no exchange), read at ``times`` from its dense output; the beam
+    and the drive built from the same parameters as their FMUs build them."""
+    from fmu.beam_fmu import FiniteSegmentBeam
+    from fmu.cam_drive_fmu import CamDrive
+    from fsm_core import discretise, outputs, scalars_of
+
+    from .two_way import Monolithic
+
+    model = discretise(FiniteSegmentBeam._spec(_namespace("FiniteSegmentBeam", beam_i.parameters)))
+    drive = CamDrive._build(SimpleNamespace(**vars(_namespace("CamDrive", drive_i.parameters)), _t0=0.0))
+    mono = Monolithic(model, drive)
+    sol, n = mono.solve(float(times[-1])), model.n_dof
+    values, tip0 = {}, None
+    for t in times:
+        z = sol.sol(float(t))
+        ev, F, omega_dot = mono.evaluate(float(t), z)
+        out = outputs(model, ev, z[:n], z[n:2 * n])
+        tip0 = out.r_tip if tip0 is None else tip0
+        s, ds, d2s, _ = (float(v) for v in drive.profile.follower(z[-2]))
+        omega = float(z[-1])
+        cam = {"s": s, "v": ds * omega, "a": d2s * omega**2 + ds * omega_dot, "theta": float(z[-2]), "omega": omega,
+               "torque": drive.c_m * (drive.omega_set - omega), "load_torque": F * ds}
+        row = {f"{beam_i.name}.{k}": v for k, v in scalars_of(out, tip0).items()}
+        row.update({f"{drive_i.name}.{k}": v for k, v in cam.items()})
+        for k, v in row.items():
+            values.setdefault(k, []).append(v)
+    return {ref: np.array(values[ref]) for ref in scenario.reference.variables if ref in values}
 
 
 def csv_reference(scenario: Scenario, times: np.ndarray) -> dict:

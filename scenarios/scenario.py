@@ -58,10 +58,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 __all__ = ["ScenarioError", "Scenario", "Instance", "Connection", "Variant", "Window", "Plot", "Reference", "load",
-           "parse", "fmu_table", "ORDERINGS", "FMU_ADAPTERS", "MONOLITHIC_WIRING", "DRIVERS"]
+           "parse", "fmu_table", "ORDERINGS", "FMU_ADAPTERS", "MONOLITHIC_WIRING", "DRIVERS", "FEEDBACK_DRIVERS"]
 
 ORDERINGS = ("jacobi", "gauss-seidel")
-FMU_ADAPTERS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu"}  # = build_fmu.FMUS
+FMU_ADAPTERS = {"FiniteSegmentBeam": "beam_fmu", "CamProfile": "cam_fmu", "RotorDrive": "drive_fmu",
+                "CamDrive": "cam_drive_fmu"}                                                 # = build_fmu.FMUS
 REFERENCE_KINDS = ("monolithic",)
 _PY_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
 _TYPE_WORDS = {"Real": "a number", "Integer": "an integer", "Boolean": "true or false", "String": "a string"}
@@ -314,17 +315,28 @@ def _connections(check: _Checker, data, fmus: dict, tables: dict) -> tuple[Conne
 MONOLITHIC_WIRING = {"x_base": "x", "v_base": "v", "a_base": "a", "phi_base": "phi", "omega_base": "omega",
                      "alpha_base": "alpha"}
 DRIVERS = ("CamProfile", "RotorDrive")          # FMUs whose outputs are a closed-form law of time
+FEEDBACK_DRIVERS = ("CamDrive",)                # FMUs whose state the beam's force feeds back on
+#: the only wiring of a feedback driver that a monolithic reference (scenarios.two_way.Monolithic) solves
+FEEDBACK_WIRING = (("s", "x_base"), ("v", "v_base"), ("a", "a_base"))
 
 
 def _monolithic(check: _Checker, fmus: dict, connections: tuple[Connection, ...]) -> None:
     """A monolithic reference needs one beam and at most one driver (a cam or a rotor drive), every
-    connection going from the driver to the beam's base inputs."""
+    connection going from the driver to the beam's base inputs; or a CamDrive in the closed loop
+    cam.s, v, a → beam.x_base, v_base, a_base and beam.F_base → cam.F_follower, all with gain 1."""
     kinds = sorted(i.fmu for i in fmus.values())
-    drivers = [k for k in kinds if k in DRIVERS]
+    drivers = [k for k in kinds if k in DRIVERS + FEEDBACK_DRIVERS]
     if kinds.count("FiniteSegmentBeam") != 1 or len(drivers) > 1 or len(kinds) != 1 + len(drivers):
         check.fail("reference.kind", "monolithic", "one FiniteSegmentBeam and at most one of "
-                                                   f"{', '.join(DRIVERS)} under [fmus], not {kinds}")
+                                                   f"{', '.join(DRIVERS + FEEDBACK_DRIVERS)} under [fmus], not {kinds}")
     beam = next(i.name for i in fmus.values() if i.fmu == "FiniteSegmentBeam")
+    if drivers and drivers[0] in FEEDBACK_DRIVERS:
+        cam = next(i.name for i in fmus.values() if i.fmu == drivers[0])
+        loop = {(f"{cam}.{a}", f"{beam}.{b}") for a, b in FEEDBACK_WIRING} | {(f"{beam}.F_base", f"{cam}.F_follower")}
+        if {(c.source, c.target) for c in connections} != loop or any(c.gain != 1.0 for c in connections):
+            check.fail("reference.kind", "monolithic", "for a CamDrive, exactly the connections "
+                       + ", ".join(f"{a} -> {b}" for a, b in sorted(loop)) + " with gain 1")
+        return
     for c in connections:
         if c.source.split(".")[0] == beam or c.target.split(".")[1] not in MONOLITHIC_WIRING:
             check.fail("reference.kind", "monolithic",

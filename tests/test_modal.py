@@ -17,6 +17,7 @@ import scipy.linalg
 from fsm_core import (BasePiece, BaseState, BeamSpec, CamProfile, FsmError, SampledBase, Simulation, discretise,
                       make_stepper)
 from fsm_core.modal import ModalStepper, transition
+from fsm_core.simulation import scalars_of
 from fsm_core.system import BeamSystem
 
 ROD = BeamSpec(n_segments=10, tip_force=2.0)                  # the paper's rod, dofs "auto" → "axial"
@@ -350,10 +351,7 @@ def test_a_turned_axial_chain_equals_tight_rk45():
 
 def _general_scalars(sim):
     """Simulation.scalars() from the full kinematics and Newton–Euler joint loads (fsm_core.outputs)."""
-    out = sim.outputs()
-    return {"x_tip": out.r_tip[0] - sim._tip0[0], "v_tip": out.v_tip[0], "a_tip": out.a_tip[0],
-            "w_tip_y": out.tip_in_base[1], "w_tip_z": out.tip_in_base[2], "F_base": out.base_load[0],
-            "M_base": out.base_load[5], "energy_kinetic": out.energy_kinetic, "energy_strain": out.energy_strain}
+    return scalars_of(sim.outputs(), sim._tip0)
 
 
 @pytest.mark.parametrize("placement", ["centroid", "huston"])

@@ -192,6 +192,27 @@ BAD = {
 }
 
 
+CAM_DRIVE = next(p for p in SCENARIOS if p.name == "cam_drive.toml")
+BAD_FEEDBACK = {
+    "feedback with a gain": (('to = "cam.F_follower"', 'to = "cam.F_follower"\ngain = 2.0'), "gain 1"),
+    "feedback loop left open": (('[[connections]]\nfrom = "beam.F_base"\nto = "cam.F_follower"\n', ""),
+                                "beam.F_base -> cam.F_follower"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_FEEDBACK, ids=list(BAD_FEEDBACK))
+def test_a_feedback_reference_needs_the_closed_loop(case, tmp_path):
+    """The monolithic reference of a CamDrive solves one loop only: s, v, a to the base and F_base back."""
+    (old, new), expected = BAD_FEEDBACK[case]
+    text = CAM_DRIVE.read_text()
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(ScenarioError) as err:
+        load(path)
+    assert "reference.kind" in str(err.value) and expected in str(err.value), str(err.value)
+
+
 @pytest.mark.parametrize("case", BAD, ids=list(BAD))
 def test_validation_error_names_file_and_key(case, tmp_path):
     (old, new), key, expected = BAD[case]
