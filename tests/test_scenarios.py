@@ -200,29 +200,29 @@ BAD_FEEDBACK = {
 }
 
 
-@pytest.mark.parametrize("case", BAD_FEEDBACK, ids=list(BAD_FEEDBACK))
-def test_a_feedback_reference_needs_the_closed_loop(case, tmp_path):
-    """The monolithic reference of a CamDrive solves one loop only: s, v, a to the base and F_base back."""
-    (old, new), expected = BAD_FEEDBACK[case]
-    text = CAM_DRIVE.read_text()
+def _load_error(base: Path, old: str, new: str, tmp_path: Path) -> tuple[Path, str]:
+    """The file ``base`` with ``old`` replaced by ``new``, and the ScenarioError message that loading it gives."""
+    text = base.read_text()
     assert old in text
     path = tmp_path / "bad.toml"
     path.write_text(text.replace(old, new, 1))
     with pytest.raises(ScenarioError) as err:
         load(path)
-    assert "reference.kind" in str(err.value) and expected in str(err.value), str(err.value)
+    return path, str(err.value)
+
+
+@pytest.mark.parametrize("case", BAD_FEEDBACK, ids=list(BAD_FEEDBACK))
+def test_a_feedback_reference_needs_the_closed_loop(case, tmp_path):
+    """The monolithic reference of a CamDrive solves one loop only: s, v, a to the base and F_base back."""
+    (old, new), expected = BAD_FEEDBACK[case]
+    _, message = _load_error(CAM_DRIVE, old, new, tmp_path)
+    assert "reference.kind" in message and expected in message, message
 
 
 @pytest.mark.parametrize("case", BAD, ids=list(BAD))
 def test_validation_error_names_file_and_key(case, tmp_path):
     (old, new), key, expected = BAD[case]
-    text = PAPER.read_text()
-    assert old in text
-    path = tmp_path / "bad.toml"
-    path.write_text(text.replace(old, new, 1))
-    with pytest.raises(ScenarioError) as err:
-        load(path)
-    message = str(err.value)
+    path, message = _load_error(PAPER, old, new, tmp_path)
     assert str(path) in message and key in message and expected in message, message
 
 
