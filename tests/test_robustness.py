@@ -1,5 +1,5 @@
-"""Robustness campaign: the bad-input table. Every case drives FiniteSegmentBeam.fmu or CamProfile.fmu
-through fmpy with one bad parameter, input, step, lifecycle call or FMU state, and checks
+"""Robustness campaign: the bad-input table. Every case drives FiniteSegmentBeam.fmu, CamProfile.fmu or
+CamDrive.fmu through fmpy with one bad parameter, input, step, lifecycle call or FMU state, and checks
 - the documented non-OK status (README "Status policy": fmi2Fatal for bad parameters at
   exitInitializationMode and for what pythonfmu turns into an exception; fmi2Discard for bad steps/inputs),
 - a log message naming the variable, the value and the allowed range where there is one,
@@ -32,6 +32,9 @@ OK, DISCARD, FATAL = 0, 2, 4
 STATUS_NAMES = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
 BEAM_OUT = ["x_tip", "v_tip", "a_tip", "w_tip_y", "w_tip_z", "F_base", "M_base", "energy_kinetic", "energy_strain"]
 CAM_OUT = ["s", "v", "a", "jerk", "theta", "curvature_radius"]
+DRIVE_OUT = ["s", "v", "a", "theta", "omega", "torque", "load_torque"]
+OUTPUTS = {"beam": BEAM_OUT, "cam": CAM_OUT, "drive": DRIVE_OUT}
+FMU_OF = {"beam": "FiniteSegmentBeam", "cam": "CamProfile", "drive": "CamDrive"}
 DT = 1e-5
 _EXTRACTED: list[Path] = []          # extraction folders of instances that may not be freed (after fmi2Fatal)
 
@@ -86,11 +89,11 @@ def _call(slave: Slave, function: Callable[[], object], name: str) -> Outcome:
 
 
 def _out(fmu: str) -> list[str]:
-    return BEAM_OUT if fmu == "beam" else CAM_OUT
+    return OUTPUTS[fmu]
 
 
 def _path(fmus, fmu: str) -> Path:
-    return fmus["FiniteSegmentBeam" if fmu == "beam" else "CamProfile"]
+    return fmus[FMU_OF[fmu]]
 
 
 def _cam_inputs(t: float) -> dict:
@@ -98,10 +101,14 @@ def _cam_inputs(t: float) -> dict:
     return {"x_base": 2.0 * t, "v_base": 2.0, "a_base": 0.0}
 
 
+def _inputs(fmu: str, t: float) -> dict:
+    """Good inputs of each FMU at t: the cam's for the beam, a 100 N follower force for the drive."""
+    return {"beam": _cam_inputs(t), "cam": {}, "drive": {"F_follower": 100.0}}[fmu]
+
+
 def _step(slave: Slave, fmu: str, t: float, dt: float = DT) -> None:
-    if fmu == "beam":
-        for name, value in _cam_inputs(t).items():
-            slave.set(name, value)
+    for name, value in _inputs(fmu, t).items():
+        slave.set(name, value)
     slave.fmu.doStep(t, dt)
 
 
@@ -118,20 +125,20 @@ def bad_parameter(fmu: str, name: str, value) -> Callable:
     return run
 
 
-def bad_input_at_step(name: str, value: float) -> Callable:
+def bad_input_at_step(name: str, value: float, fmu: str = "beam") -> Callable:
     def run(fmus) -> Outcome:
-        beam = _slave(_path(fmus, "beam"), "beam")
-        beam.start(0.0, _cam_inputs(0.0))
-        _step(beam, "beam", 0.0)
-        before = beam.get(BEAM_OUT)
-        beam.set(name, value)
-        outcome = _call(beam, lambda: beam.fmu.doStep(DT, DT), "fmi2DoStep")
+        slave = _slave(_path(fmus, fmu), fmu)
+        slave.start(0.0, _inputs(fmu, 0.0))
+        _step(slave, fmu, 0.0)
+        before = slave.get(_out(fmu))
+        slave.set(name, value)
+        outcome = _call(slave, lambda: slave.fmu.doStep(DT, DT), "fmi2DoStep")
         if outcome.status == FATAL:
             return outcome
-        outcome.before, outcome.outputs = before, beam.get(BEAM_OUT)
-        recovery = _call(beam, lambda: _step(beam, "beam", DT), "fmi2DoStep")     # fixed input, same step
-        outcome.recovered = recovery.status == OK and all(map(math.isfinite, beam.get(BEAM_OUT)))
-        beam.stop()
+        outcome.before, outcome.outputs = before, slave.get(_out(fmu))
+        recovery = _call(slave, lambda: _step(slave, fmu, DT), "fmi2DoStep")     # fixed input, same step
+        outcome.recovered = recovery.status == OK and all(map(math.isfinite, slave.get(_out(fmu))))
+        slave.stop()
         return outcome
     return run
 
@@ -146,7 +153,7 @@ def bad_step(fmu: str, t: float, dt: float, parameters: dict | None = None, reco
     """One good step from 0, then doStep(t, dt)."""
     def run(fmus) -> Outcome:
         slave = _slave(_path(fmus, fmu), fmu, parameters)
-        slave.start(0.0, _cam_inputs(0.0) if fmu == "beam" else None)
+        slave.start(0.0, _inputs(fmu, 0.0))
         _step(slave, fmu, 0.0)
         before = slave.get(_out(fmu))
         outcome = _call(slave, lambda: _step(slave, fmu, t, dt), "fmi2DoStep")
@@ -209,7 +216,7 @@ def wrong_value_reference(which: str) -> Callable:
 
 def _serialized(fmus, fmu: str) -> bytes:
     slave = _slave(_path(fmus, fmu), "source")
-    slave.start(0.0, _cam_inputs(0.0) if fmu == "beam" else None)
+    slave.start(0.0, _inputs(fmu, 0.0))
     _step(slave, fmu, 0.0)
     state = slave.fmu.getFMUstate()
     data = bytes(slave.fmu.serializeFMUstate(state))
@@ -218,14 +225,16 @@ def _serialized(fmus, fmu: str) -> bytes:
     return data
 
 
-def bad_state(fmu: str, kind: str) -> Callable:
+def bad_state(fmu: str, kind: str, other: str | None = None) -> Callable:
+    """Deserialize garbage, a state cut in half, or the state of the FMU ``other`` (default: the beam's, or
+    the cam's for the beam)."""
     def run(fmus) -> Outcome:
-        other = "cam" if fmu == "beam" else "beam"
+        source = other or ("cam" if fmu == "beam" else "beam")
         data = {"garbage": lambda: b"\x00\xff\xfe garbage \x13\x37" * 8,
                 "truncated": lambda: (lambda d: d[: len(d) // 2])(_serialized(fmus, fmu)),
-                "foreign": lambda: _serialized(fmus, other)}[kind]()
+                "foreign": lambda: _serialized(fmus, source)}[kind]()
         target = _slave(_path(fmus, fmu), fmu)
-        target.start(0.0, _cam_inputs(0.0) if fmu == "beam" else None)
+        target.start(0.0, _inputs(fmu, 0.0))
         outcome = _call(target, lambda: target.fmu.setFMUstate(target.fmu.deSerializeFMUstate(data)),
                         "fmi2DeSerializeFMUstate")
         if outcome.status != FATAL:
@@ -327,6 +336,23 @@ CASES = [
     Case("cam deserialize garbage bytes", bad_state("cam", "garbage"), FATAL, ("not valid JSON",)),
     Case("cam deserialize a FiniteSegmentBeam state", bad_state("cam", "foreign"), FATAL,
          ("belongs to 'FiniteSegmentBeam', not 'CamProfile'",)),
+    # CamDrive: the two-way cam (parameters, the follower-force input, steps, lifecycle, states)
+    P("drive", "J", 0.0, "(0, 1e+06] kg.m2"),
+    P("drive", "J", -5e-5, "(0, 1e+06] kg.m2"),
+    P("drive", "c_m", -0.025, "[0, 1e+09] N.m.s/rad"),
+    P("drive", "rise_law", "bogus", "one of", "constant_velocity", "cycloidal"),
+    Case("drive angles sum to 4.14 rad (rise_angle = 1)", bad_parameter("drive", "rise_angle", 1.0), FATAL, ANGLES),
+    *[Case(f"drive.F_follower = {value!r} at a step", bad_input_at_step("F_follower", value, "drive"), DISCARD,
+           (f"F_follower = {value!r}", "finite", "[-1e+07, 1e+07] N"))
+      for value in (math.nan, math.inf, 1e9)],
+    Case("drive doStep dt = 0", bad_step("drive", DT, 0.0), DISCARD, ("step_size = 0.0", "> 0 s")),
+    Case("drive doStep at t = 5e-5, last end 1e-5", bad_step("drive", 5e-5, DT), DISCARD,
+         ("current_time = 5e-05", "end of the last step", "1e-05")),
+    Case("drive doStep before initialization", do_step_before_initialization("drive"), DISCARD,
+         ("do_step called before initialization ended",)),
+    Case("drive deserialize garbage bytes", bad_state("drive", "garbage"), FATAL, ("not valid JSON",)),
+    Case("drive deserialize a CamProfile state", bad_state("drive", "foreign", "cam"), FATAL,
+         ("belongs to 'CamProfile', not 'CamDrive'",)),
 ]
 assert len({case.id for case in CASES}) == len(CASES)
 
