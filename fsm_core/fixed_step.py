@@ -16,7 +16,8 @@ __all__ = ["ButcherTableau", "RK4", "RungeKuttaStepper", "VerletStepper", "Alpha
 
 _NEWTON_TOL = 1e-12   # Newton increment of ẏ, relative to the acceleration scale
 _NEWTON_MAXITER = 10
-_NEWTON_SLOW = 4      # more iterations than this: new Jacobian before the next step
+_NEWTON_SLOW = 7      # more iterations than this: new Jacobian before the next step (4 cost 8 % more
+#                       evaluations on the spin-up and a cantilever, for results equal to 1e-10)
 _SPLIT_SLACK = 1e-9   # a span within this fraction of h of k·h is taken as k steps of exactly h
 _UNDERFLOW = np.finfo(float).tiny / _EPS   # ≈ 1e-292: below it, numbers lose relative precision
 
