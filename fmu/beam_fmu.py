@@ -38,7 +38,7 @@ TABLE = (
         "the first size_modes frequencies of each family is <= size_target (n_segments is then ignored)"),
     Var("size_target", "Real", P, 1e-3, "1", "relative frequency error allowed with auto_segments", 0.0, 1.0),
     Var("size_modes", "Integer", P, 3, "", "modes per family that size_target applies to", 1, 20),
-    Var("dofs", "String", P, "auto", "", "joint DOF set: auto, axial, planar or spatial"),
+    Var("dofs", "String", P, "auto", "", "joint DOF set: auto, axial, planar, bending or spatial"),
     Var("rotations", "String", P, "exact", "", "exact finite rotations, or linear (paper eq. 3)"),
     Var("placement", "String", P, "centroid", "", "spring placement: centroid (O(1/N^2)) or huston"),
     Var("damping_ratio", "Real", P, 0.0, "1", "modal damping ratio of each family's fundamental", 0.0, 10.0),
@@ -56,7 +56,7 @@ TABLE = (
         0.0),
     Var("spring_preload", "Real", P, 0.0, "N", "return spring preload towards the cam (support=contact)", 0.0),
     Var("release_force_y", "Real", P, 0.0, "N", "lateral tip force along base y holding the beam deflected "
-        "until the start time, released then (free vibration; needs dofs planar or spatial)"),
+        "until the start time, released then (free vibration; needs dofs planar, bending or spatial)"),
     Var("release_force_z", "Real", P, 0.0, "N", "lateral tip force along base z, released at the start time"),
     Var("base_rotation", "Boolean", P, False, "", "whether phi_base may be used (lets dofs=auto pick planar)"),
     Var("integrator", "String", P, "rk45", "", "rk45, dop853, radau, bdf, lsoda, rk4, generalized_alpha, verlet, "

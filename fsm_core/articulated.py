@@ -30,7 +30,8 @@ Closed forms of the same recursion, fully vectorised (:func:`accelerations_recur
   z_i = Σ_{k≤i} ẏ_k, the difference of Kane's equations of joints i and i+1 gives
   z_i = (τ_i − τ_{i+1} − sᵀ p_i) / (sᵀ I_i s), and ẏ_i = z_i − z_{i-1}.
 
-Both cost O(N). rotations="linear" (eq. 3, :mod:`fsm_core.small_angle`) has partial velocities that are not
+Both cost O(N). Hinge joints ("bending": θ_z alone) span one of the three planar directions, so neither
+closed form applies; they take the general loop. rotations="linear" (eq. 3, :mod:`fsm_core.small_angle`) has partial velocities that are not
 the screw axes used here: it raises :class:`FsmError`.
 """
 

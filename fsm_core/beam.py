@@ -20,6 +20,7 @@ __all__ = ["Material", "Section", "BeamSpec", "Sectional", "sectional_properties
 DOF_SETS = {
     "axial": (3,),
     "planar": (2, 3, 4),
+    "bending": (2,),            # θz only: inextensible, shear-rigid in-plane chain (Euler–Bernoulli limit)
     "spatial": (0, 1, 2, 3, 4, 5),
 }
 SECTIONS = ("circle", "tube", "rectangle")
@@ -124,8 +125,10 @@ class BeamSpec:
         first ``size_modes`` natural frequencies of each excited family is ≤ ``size_target``
         (:func:`fsm_core.sizing.choose_segments`, Richardson in N; logged, and kept as ``model.sizing``).
     dofs : str
-        Joint DOF set: "axial" (u_x), "planar" (u_x, u_y, θ_z), "spatial" (all six) or "auto" (the smallest
-        set that the loads and the base motion can excite; see :func:`fsm_core.discretise.resolve_dofs`).
+        Joint DOF set: "axial" (u_x), "planar" (u_x, u_y, θ_z), "bending" (θ_z alone: an inextensible,
+        shear-rigid hinge chain in x–y, whose frequencies converge to Euler–Bernoulli's; it takes no
+        out-of-plane load and no contact support), "spatial" (all six) or "auto" (the smallest set that the
+        loads and the base motion can excite, never "bending"; see :func:`fsm_core.discretise.resolve_dofs`).
     rotations : str
         "exact" finite rotations, or "linear": the paper's small-angle direction cosines, eq. (3).
     placement : str
@@ -240,9 +243,22 @@ class BeamSpec:
         self._check_vector("tip_lateral_force", self.tip_lateral_force, 2)
         self._check_vector("tip_torque", self.tip_torque, 3)
         self._check_vector("gravity", self.gravity, 3)
+        self._check_bending()
         for name in ("EA", "EI_y", "EI_z", "GJ", "kGA", "rhoA", "rhoI"):
             if getattr(self, name) is not None:
                 _positive(name, getattr(self, name), "")
+
+    def _check_bending(self) -> None:
+        """dofs="bending" keeps θ_z alone: it has no u_x slot for a contact gap, and nothing out of x–y."""
+        if self.dofs != "bending":
+            return
+        require(self.support == "prescribed", "support", self.support,
+                'it must be "prescribed" with dofs = "bending" (contact acts on the u_x slot, which it lacks)')
+        out_of_plane = {"tip_lateral_force": (self.tip_lateral_force, (1,)), "tip_torque": (self.tip_torque, (0, 1)),
+                        "gravity": (self.gravity, (2,))}
+        for name, (value, axes) in out_of_plane.items():
+            require(all(value[a] == 0 for a in axes), name, value, "its out-of-plane components (z force; x, y "
+                    'torques; z gravity) must be 0 with dofs = "bending", which moves in x–y only; use "spatial"')
 
     @staticmethod
     def _check_vector(name: str, value, size: int) -> None:

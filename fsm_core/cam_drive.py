@@ -103,9 +103,10 @@ class CamDrive:
         """Follower force F [N] at the current time, held over the next step (zero-order hold)."""
         self.F = _finite("F_follower", F, "N", -F_LIMIT, F_LIMIT)
 
-    def rates(self, theta: float, omega: float, F: float) -> tuple[float, float]:
-        """(theta_dot [rad/s], omega_dot [rad/s2]) = (omega, (c_m (omega_set - omega) - F s'(theta)) / J)."""
-        ds = float(self.profile.follower(theta)[1])
+    def rates(self, theta, omega, F):
+        """(theta_dot [rad/s], omega_dot [rad/s2]) = (omega, (c_m (omega_set - omega) - F s'(theta)) / J), for
+        floats or for arrays of states of one shape."""
+        ds = self.profile.follower(theta)[1]
         return omega, (self.c_m * (self.omega_set - omega) - F * ds) / self.J
 
     def substep(self, F: float) -> float:

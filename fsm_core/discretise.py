@@ -29,7 +29,9 @@ def resolve_dofs(spec: BeamSpec) -> str:
     """The DOF set of ``spec``; "auto" picks the smallest set that the loads and base motion can excite.
 
     A straight beam under axial loads and axial base motion stays straight, so "axial" suffices. Loads or a
-    base rotation in the x–y plane need "planar"; anything out of that plane needs "spatial".
+    base rotation in the x–y plane need "planar"; anything out of that plane needs "spatial". It never picks
+    "bending" (θ_z alone): dropping the axial and shear springs is a modelling choice (the Euler–Bernoulli
+    limit), not something the loads decide, so it must be asked for.
     """
     if spec.dofs != "auto":
         return spec.dofs
@@ -91,7 +93,8 @@ def _damping(model: SegmentModel, zeta: float) -> np.ndarray:
             continue
         lam = scipy.linalg.eigh(np.diag(K[idx]), alpha[np.ix_(idx, idx)], eigvals_only=True,
                                 subset_by_index=[0, 0])[0]
-        C[:, list(slots)] = 2 * zeta / np.sqrt(lam) * model.K[:, list(slots)]
+        kept = [s for s in slots if s in model.slots]      # "bending" keeps slot 2 of bending_z alone
+        C[:, kept] = 2 * zeta / np.sqrt(lam) * model.K[:, kept]
     return C
 
 

@@ -104,7 +104,7 @@ def _frames(model: SegmentModel, theta: np.ndarray, R0: np.ndarray) -> np.ndarra
     """SOS^i for i = 0..N by R_i = R_{i-1} C_i, shape (N+1, 3, 3)."""
     if model.dofs == "axial":
         return np.broadcast_to(R0, (model.N + 1, 3, 3))
-    if model.dofs == "planar" and not model.linear_rotations:      # rotations about z add up
+    if model.dofs in ("planar", "bending") and not model.linear_rotations:   # rotations about z add up
         phi = np.arctan2(R0[1, 0], R0[0, 0]) + np.concatenate([[0.0], np.cumsum(theta[:, 2])])
         c, s = np.cos(phi), np.sin(phi)
         R = np.zeros((model.N + 1, 3, 3))

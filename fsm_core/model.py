@@ -28,7 +28,7 @@ class SegmentModel:
     sectional : Sectional
         Sectional properties used.
     dofs : str
-        Resolved DOF set, "axial", "planar" or "spatial".
+        Resolved DOF set, "axial", "planar", "bending" or "spatial" (fsm_core.beam.DOF_SETS).
     slots : ndarray of int, shape (n_j,)
         Joint slots kept by the DOF set (0–2 rotations, 3–5 translations).
     zeta : ndarray, shape (N, 3)

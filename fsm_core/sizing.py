@@ -109,9 +109,10 @@ def _check_inputs(spec, target, quantity, k, band, n_min, n_max) -> None:
 
 
 def sized_families(dofs: str) -> tuple[str, ...]:
-    """Deformation families whose joint slots the DOF set ``dofs`` keeps (see discretise.FAMILIES)."""
+    """Deformation families of which the DOF set ``dofs`` keeps a joint slot (see discretise.FAMILIES):
+    "bending" keeps θ_z of bending_z, without its shear slot u_y."""
     kept = DOF_SETS[dofs]
-    return tuple(name for name, slots in FAMILIES.items() if set(slots) <= set(kept))
+    return tuple(name for name, slots in FAMILIES.items() if set(slots) & set(kept))
 
 
 def family_frequencies(spec: BeamSpec, n_segments: int, counts: dict[str, int]) -> dict[str, np.ndarray]:
@@ -267,11 +268,12 @@ def choose_segments(spec: BeamSpec, target: float = 1e-3, quantity: str = "frequ
                     band: tuple[float, float] | None = None, n_min: int = 2, n_max: int = 2000) -> Sizing:
     """The fewest segments N whose estimated relative frequency error is ≤ ``target``.
 
-    Sized modes: the first ``k`` natural frequencies of each family the DOF set excites (axial; + bending in
-    x–y for "planar"; + torsion and bending in x–z for "spatial"), or, with ``band = (f_lo, f_hi)`` [Hz],
-    every mode of the continuous model with its frequency in the band. The error of N is
-    max |ω_N − ω_∞|/ω_∞, ω_∞ by Richardson extrapolation from N0, 2N0, 4N0 (see the module docstring);
-    C N^-p predicts N, which is then verified and adjusted by computing at N and its neighbours.
+    Sized modes: the first ``k`` natural frequencies of each family the DOF set excites (axial; bending in
+    x–y alone for "bending"; axial + bending in x–y for "planar"; + torsion and bending in x–z for
+    "spatial"), or, with ``band = (f_lo, f_hi)`` [Hz], every mode of the continuous model with its
+    frequency in the band. The error of N is max |ω_N − ω_∞|/ω_∞, ω_∞ by Richardson extrapolation from
+    N0, 2N0, 4N0 (see the module docstring); C N^-p predicts N, which is then verified and adjusted by
+    computing at N and its neighbours.
     ``spec.n_segments`` is ignored; its placement, DOF set, tip mass, support and sectional overrides count.
     Raises FsmError for bad inputs, or when n_max segments do not meet the target.
     """

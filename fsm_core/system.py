@@ -10,6 +10,7 @@ import scipy.linalg
 from .articulated import accelerations_recursive
 from .base import BaseState
 from .errors import FsmError, require
+from .hinge_chain import HingeChain
 from .kane import accelerations, inertia_bias, mass_matrix
 from .kinematics import Kinematics, forward
 from .loads import generalized_forces
@@ -26,7 +27,11 @@ DYNAMICS = ("kane", "recursive", "auto")
 #: scenarios/bench_dynamics.py (CPU time of BeamSystem.ydot, one BLAS thread, 2-core shared machine; three
 #: runs): Kane/recursive is 0.9–1.1 below it (kinematics and F dominate) and 1.1–1.6 at it; planar, spatial,
 #: axial (whose α is factored once): 4.4, 9.9, 1.1 at N = 100 and 390, 800, 2.4 at N = 1000
-RECURSIVE_FROM = {"axial": 200, "planar": 20, "spatial": 20}
+#: "bending" (1-DOF hinges about z) has no closed form (a hinge does not span the chain's motion subspace),
+#: so its recursion is the general Python loop (fsm_core.articulated.articulated_body_loop), slower than
+#: Kane's solve at every N measured (4–512, CPU time of BeamSystem.ydot, one BLAS thread: 0.8 vs 0.3 ms at
+#: N = 32, 9.0 vs 7.2 ms at N = 512): "auto" never takes it (10001 > the largest N); "recursive" still may
+RECURSIVE_FROM = {"axial": 200, "planar": 20, "bending": 10001, "spatial": 20}
 
 
 class Evaluation(NamedTuple):
@@ -34,8 +39,8 @@ class Evaluation(NamedTuple):
 
     base: BaseState
     kin: Kinematics
-    alpha: np.ndarray    # (n, n); None on the recursive path, which does not form α
-    h: np.ndarray        # (n,); None on the recursive path
+    alpha: np.ndarray    # (n, n); None on the recursive and hinge-chain paths, which do not form α
+    h: np.ndarray        # (n,); None on those paths
     F: np.ndarray        # (n,)
     ydot: np.ndarray     # (n,)
 
@@ -47,7 +52,10 @@ class BeamSystem:
     ``dynamics`` (one of :data:`DYNAMICS`) picks how ẏ is solved: "kane", α ẏ = F − h by Cholesky (eq. 23),
     the reference, whose :class:`Evaluation` carries α and h; "recursive", the O(N) articulated-body
     recursion (:func:`fsm_core.articulated.accelerations_recursive`, rotations="exact" only); "auto",
-    "recursive" from :data:`RECURSIVE_FROM` segments on with exact rotations, else "kane".
+    "recursive" from :data:`RECURSIVE_FROM` segments on with exact rotations, else "kane", except that
+    :meth:`ydot` of a "bending" chain with exact rotations then solves the same equations in closed planar
+    form (:class:`fsm_core.hinge_chain.HingeChain`, ~4x cheaper at N = 4–16), and :meth:`evaluate` gives
+    its α and h as None, as the recursive path does.
     """
 
     def __init__(self, model: SegmentModel, base: Callable[[float], BaseState], dynamics: str = "kane"):
@@ -61,6 +69,8 @@ class BeamSystem:
         self.n = model.n_dof
         self._rot = model.slots < 3
         self._curved = model.dofs == "spatial" and not model.linear_rotations
+        self._hinge = HingeChain(model) if (dynamics == "auto" and model.dofs == "bending"
+                                            and not model.linear_rotations) else None
         self.budget: int | None = None          # evaluations still allowed; None: no limit
         self.budget_limit: int | None = None    # the limit that budget started from
         # α of the axial chain is the composite masses, whatever the state: assembled and factored once
@@ -69,18 +79,16 @@ class BeamSystem:
         self.cache: dict = {}                   # constants derived from the model (fsm_core.modal's basis)
 
     def evaluate(self, t: float, q: np.ndarray, y: np.ndarray) -> Evaluation:
-        """Kinematics, α (21), h (22), F (15) and ẏ from (23) at time ``t``; on the recursive path
-        kinematics, F and ẏ, with α and h None."""
-        if self.budget is not None:
-            if self.budget <= 0:
-                raise FsmError(f"work_limit = {self.budget_limit} right-hand-side evaluations per step reached "
-                               f"near t = {float(t):.9g} s: this step needs more; take shorter steps, a "
-                               "faster integrator, or a larger work_limit")
-            self.budget -= 1
+        """Kinematics, α (21), h (22), F (15) and ẏ from (23) at time ``t``; on the recursive and hinge-chain
+        paths kinematics, F and ẏ, with α and h None."""
+        self._spend(t)
         base = self.base(t)
         kin = forward(self.model, q, y, base)
         if self.model.linear_rotations:
             alpha, h, F = small_angle_equations(self.model, base, q, y)
+        elif self._hinge is not None:
+            F = generalized_forces(self.model, kin, q, y)
+            return Evaluation(base, kin, None, None, F, self._hinge.ydot(base, q, y))
         elif self.recursive:
             F = generalized_forces(self.model, kin, q, y)
             return Evaluation(base, kin, None, None, F, accelerations_recursive(self.model, kin, F))
@@ -90,6 +98,15 @@ class BeamSystem:
                 return Evaluation(base, kin, *self._axial_solve(kin, F, h))
             alpha = mass_matrix(self.model, kin)
         return Evaluation(base, kin, alpha, h, F, accelerations(alpha, F, h))
+
+    def _spend(self, t: float) -> None:
+        """Count one right-hand-side evaluation against ``budget``; FsmError once it is used up."""
+        if self.budget is not None:
+            if self.budget <= 0:
+                raise FsmError(f"work_limit = {self.budget_limit} right-hand-side evaluations per step reached "
+                               f"near t = {float(t):.9g} s: this step needs more; take shorter steps, a "
+                               "faster integrator, or a larger work_limit")
+            self.budget -= 1
 
     def _axial_solve(self, kin: Kinematics, F: np.ndarray, h: np.ndarray):
         """(α, h, F, ẏ) with α and its Cholesky factor computed at the first call only."""
@@ -118,6 +135,9 @@ class BeamSystem:
 
     def ydot(self, t: float, q: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Generalized accelerations ẏ, shape (n,)."""
+        if self._hinge is not None:
+            self._spend(t)
+            return self._hinge.ydot(self.base(t), q, y)
         return self.evaluate(t, q, y).ydot
 
     def qdot(self, q: np.ndarray, y: np.ndarray) -> np.ndarray:

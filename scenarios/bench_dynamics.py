@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from fsm_core import BaseState, BeamSpec, BeamSystem, discretise
+from fsm_core.beam import DOF_SETS
 
 SIZES = (5, 10, 20, 50, 100, 200, 500, 1000)
 
@@ -68,7 +69,7 @@ def bench(dofs: str, sizes) -> dict:
         (ck, wk), (cr, wr) = seconds_per_rhs(n, dofs, "kane"), seconds_per_rhs(n, dofs, "recursive")
         kane.append(ck)
         rec.append(cr)
-        n_dof = n * {"axial": 1, "planar": 3, "spatial": 6}[dofs]
+        n_dof = n * len(DOF_SETS[dofs])
         print(f"{n:6d} {n_dof:6d} {ck * 1e3:10.3f} ({wk * 1e3:9.3f}) {cr * 1e3:7.3f} ({wr * 1e3:7.3f}) "
               f"{ck / cr:15.1f}", flush=True)
     out = {"crossover": crossover(sizes, kane, rec), "p_recursive": fitted_exponent(sizes, rec),

@@ -6,9 +6,12 @@ against Exudyn's geometrically exact 2-D beam. Only the first 10 s are run (the 
 
 Every family is searched on a grid and :func:`cheapest` picks, per tolerance, the cheapest row meeting it:
 ours with radau (the reference's runs), generalized-α (step h) and BDF (rtol), raw and Richardson in N;
-Exudyn's beams (element, N, dt); MuJoCo's rigid-link hinge chain (:func:`mujoco_spin`: N, integrator, dt
-halved until the error meets 1e-3 or stops falling), raw and Richardson in N. The winners are re-timed
-(best of ``repeat``) for every family alike: the machine is shared.
+our "bending" chain (θ_z hinges alone, :data:`BENDING_GRID`: rk45, dop853, radau, generalized-α), raw and
+Richardson in N, its own family, which converges to Euler–Bernoulli rather than to the reference (the model
+difference is measured by :func:`bending_model_difference`); Exudyn's beams (element, N, dt); MuJoCo's
+rigid-link hinge chain (:func:`mujoco_spin`: N, integrator, dt halved until the error meets 1e-3 or stops
+falling), raw and Richardson in N. The winners are re-timed (best of ``repeat``) for every family alike: the
+machine is shared.
 """
 
 from __future__ import annotations
@@ -24,8 +27,9 @@ from fsm_core import FsmError, Simulation, discretise
 from .bench_common import exudyn_settings, have, quiet_exudyn
 from .spinup import SPINUP, base_angle, run_spinup
 
-__all__ = ["cheapest", "exudyn_spin", "hinge_chain_xml", "hub_rate", "measured_order", "mujoco_spin", "ours_spin",
-           "ours_spin_with", "richardson", "spinup_table"]
+__all__ = ["BENDING_GRID", "BENDING_MODEL", "bending_model_difference", "cheapest", "exudyn_spin",
+           "hinge_chain_xml", "hub_rate", "measured_order", "mujoco_spin", "ours_spin", "ours_spin_with",
+           "richardson", "spinup_table", "tip_deflection"]
 
 
 SPIN_STOP, SPIN_TIMES = 10.0, (5.0, 10.0)        # [s] first 10 s of the 20 s case: the minimum is at ≈ 6.8 s
@@ -37,6 +41,13 @@ REPEAT = 3                         # the winners' wall time: best of REPEAT runs
 OURS_GRID = {"generalized_alpha": ("gen.-alpha", "h = {:g} s, rho_inf 0.8", (0.1, 0.05, 0.025), (0.05, 0.025)),
              "bdf": ("BDF", "bdf rtol {:.0e}", (1e-1, 1e-2, 1e-3), (1e-2,))}
 OURS_PAIRS, OURS_QUICK_PAIRS = ((3, 6), (4, 8), (6, 12), (8, 16)), ((2, 4),)
+#: our "bending" chain (θ_z hinges alone: inextensible, shear-rigid, non-stiff): integrator -> as OURS_GRID
+BENDING_GRID = {"rk45": ("rk45", "rk45 rtol {:.0e}", (1e-2, 1e-3, 1e-4), (1e-3,)),
+                "dop853": ("dop853", "dop853 rtol {:.0e}", (1e-3, 1e-4, 1e-5), (1e-4,)),
+                "radau": ("radau", "radau rtol {:.0e}", (1e-2, 1e-3, 1e-4), (1e-3,)),
+                "generalized_alpha": ("gen.-alpha", "h = {:g} s, rho_inf 0.8", (0.1, 0.05, 0.025), (0.05,))}
+BENDING_PAIRS = ((2, 4), (3, 6), (4, 8), (6, 12), (8, 16))
+BENDING_MODEL = "ours bending chain"   # its own family: the rows of "ours" stay those of the planar chain
 OURS_WORK_LIMIT = 20_000           # rhs evaluations per 0.1 s output step: beyond, the setting counts as failed
 MJ_INTEGRATORS = ("Euler", "implicitfast", "RK4")
 MJ_SIZES, MJ_QUICK_SIZES = (4, 8, 16, 32), (2, 4, 8)
@@ -75,20 +86,30 @@ def ours_spin(n_segments: int, stop: float, times, rtol: float = 1e-6) -> dict:
     return {"q": spin_quantities(run["t"], run["w_tip"], times), "wall": time.perf_counter() - start}
 
 
-def ours_spin_with(n_segments: int, stop: float, times, integrator: str, setting: float) -> dict:
+def ours_spin_with(n_segments: int, stop: float, times, integrator: str, setting: float,
+                   dofs: str = "planar") -> dict:
     """Our exact-rotation chain as :func:`ours_spin` with another integrator: "generalized_alpha" (``setting``
-    is the step h [s], ρ∞ = 0.8) or an adaptive one ("bdf", "radau": ``setting`` is rtol, atol = 1e-3 rtol).
-    Raises FsmError beyond OURS_WORK_LIMIT evaluations per output step."""
+    is the step h [s], ρ∞ = 0.8) or an adaptive one ("bdf", "radau", "rk45", "dop853": ``setting`` is rtol,
+    atol = 1e-3 rtol), and DOF set ``dofs`` ("planar", or "bending": the hinge chain, Euler–Bernoulli
+    limit). Raises FsmError beyond OURS_WORK_LIMIT evaluations per output step."""
     start = time.perf_counter()
-    model = discretise(replace(SPINUP, n_segments=n_segments, rotations="exact"))
+    model = discretise(replace(SPINUP, n_segments=n_segments, rotations="exact", dofs=dofs))
     opts = {"step": setting} if integrator == "generalized_alpha" else {"rtol": setting, "atol": setting * 1e-3}
     sim = Simulation(model, base_angle, integrator=integrator, initial="comoving", **opts)
     t = np.arange(0.0, stop + SPIN_DT_OUT / 2, SPIN_DT_OUT)
     w = np.zeros(t.size)                                  # "comoving", no load: undeflected at t = 0
     for k in range(1, t.size):
         sim.step_to(float(t[k]), max_evaluations=OURS_WORK_LIMIT)
-        w[k] = sim.outputs().tip_in_base[1]
+        w[k] = tip_deflection(sim)
     return {"q": spin_quantities(t, w, times), "wall": time.perf_counter() - start}
+
+
+def tip_deflection(sim: Simulation) -> float:
+    """Tip deflection in the base frame [m]: for the "bending" chain l Σ_i sin φ_i, φ_i = Σ_{j≤i} θ_j (the
+    hinge chain's geometry, as :func:`mujoco_spin` reads MuJoCo's), else ``sim.outputs().tip_in_base[1]``."""
+    if sim.model.dofs == "bending":
+        return float(sim.model.segment_length * np.sum(np.sin(np.cumsum(sim.q))))
+    return float(sim.outputs().tip_in_base[1])
 
 
 def exudyn_spin(n_elements: int, steps: int, stop: float, times, element: str = "gebeam") -> dict:
@@ -234,25 +255,40 @@ def _ours_spin_rows(sizes, stop, times, ref, runs, quick) -> list[dict]:
     return rows
 
 
-def _ours_grid_rows(stop, times, ref, quick) -> list[dict]:
-    """Our fast families (OURS_GRID) on the grid of settings × N, raw and Richardson in N (p = 2)."""
-    pairs = OURS_QUICK_PAIRS if quick else OURS_PAIRS
+def bending_model_difference(sizes, stop: float, times, ref: np.ndarray, rtol: float = 1e-8) -> dict:
+    """The "bending" chain (radau ``rtol``) at the three ``sizes`` extrapolated in N with the measured order,
+    against the reference (our shear-flexible chain extrapolated): the Euler–Bernoulli model's difference."""
+    q = [ours_spin_with(n, stop, times, "radau", rtol, "bending")["q"] for n in sizes]
+    p = measured_order(*q)
+    extrap = richardson(q[1], q[2], p)
+    diff = _spin_error(extrap, ref)
+    print(f"  bending chain N = {list(sizes)} radau rtol {rtol:.0e} extrapolated (p = {np.round(p, 2).tolist()}) "
+          f"against our reference: {diff:.2e}")
+    return {"bending_extrapolated_m": extrap.tolist(), "bending_order": p.tolist(), "bending_model_difference": diff}
+
+
+def _ours_grid_rows(stop, times, ref, quick, dofs: str = "planar") -> list[dict]:
+    """Our fast families on the grid of settings × N, raw and Richardson in N (p = 2): OURS_GRID for the
+    planar chain (family "ours"), BENDING_GRID for the "bending" chain (family BENDING_MODEL)."""
+    grid, name = (OURS_GRID, "ours") if dofs == "planar" else (BENDING_GRID, BENDING_MODEL)
+    pairs = OURS_QUICK_PAIRS if quick else (OURS_PAIRS if dofs == "planar" else BENDING_PAIRS)
     sizes, rows = sorted({n for pair in pairs for n in pair}), []
-    for integrator, (label, fmt, full, short) in OURS_GRID.items():
+    for integrator, (label, fmt, full, short) in grid.items():
         for setting in short if quick else full:
-            run = {n: (lambda n=n, i=integrator, s=setting: ours_spin_with(n, stop, times, i, s)) for n in sizes}
+            run = {n: (lambda n=n, i=integrator, s=setting: ours_spin_with(n, stop, times, i, s, dofs))
+                   for n in sizes}
             got = {}
             for n in sizes:
                 try:
                     got[n] = run[n]()
                 except FsmError as err:
-                    print(f"  spin-up ours {label} N = {n} {fmt.format(setting)}: failed ({err})")
+                    print(f"  spin-up {name} {label} N = {n} {fmt.format(setting)}: failed ({err})")
                     continue
-                rows.append(_row(f"ours, {label}", n, fmt.format(setting), got[n]["q"], ref, [got[n]], [run[n]]))
-            rows += [_row(f"ours + Richardson in N (p = 2), {label}", f"{a}+{b}", fmt.format(setting),
+                rows.append(_row(f"{name}, {label}", n, fmt.format(setting), got[n]["q"], ref, [got[n]], [run[n]]))
+            rows += [_row(f"{name} + Richardson in N (p = 2), {label}", f"{a}+{b}", fmt.format(setting),
                           richardson(got[a]["q"], got[b]["q"], 2.0), ref, [got[a], got[b]], [run[a], run[b]])
                      for a, b in pairs if a in got and b in got]
-            print(f"  spin-up ours {label} {fmt.format(setting)}: {sum(g['wall'] for g in got.values()):.1f} s")
+            print(f"  spin-up {name} {label} {fmt.format(setting)}: {sum(g['wall'] for g in got.values()):.1f} s")
     return rows
 
 
@@ -331,8 +367,11 @@ def spinup_table(quick: bool = False, repeat: int | None = None) -> tuple[list[d
     p = measured_order(*q)
     ref = richardson(q[1], q[2], p)
     rows = _ours_spin_rows(sizes, stop, times, ref, runs, quick) + _ours_grid_rows(stop, times, ref, quick)
+    rows += _ours_grid_rows(stop, times, ref, quick, dofs="bending")
     info = {"stop_s": stop, "times_s": list(times), "reference_m": ref.tolist(), "order": p.tolist(),
             "ours_m": {str(n): r["q"].tolist() for n, r in runs.items()}}
+    # the hinge chain is not yet asymptotic at N = 4 (orders 1.97, 1.91, 2.00 from 4, 8, 16; 1.99 from 8, 16, 32)
+    info.update(bending_model_difference(tuple(2 * n for n in sizes), stop, times, ref))
     for peer, table in (("exudyn", _exudyn_spin_rows), ("mujoco", _mujoco_spin_rows)):
         if have(peer):
             rows += table(stop, times, ref, quick, info)
@@ -405,12 +444,12 @@ def _retime(rows: list[dict], repeat: int, tolerances=TOLERANCES, budget: float 
 
 def cheapest(rows: list[dict], tolerances=TOLERANCES) -> list[dict]:
     """Per tolerance and model family, the cheapest row whose error is below it (table 2's summary), with
-    ratio_to_best_peer: its wall time over that of the cheapest family other than ours (the issue's goal
-    is ours ≤ 1)."""
+    ratio_to_best_peer: its wall time over that of the cheapest family other than ours (planar or bending
+    chain; the issue's goal is ours ≤ 1)."""
     out = []
     for tol in tolerances:
         win = _winners(rows, tol)
-        peers = [b["wall_s"] for f, b in win.items() if f != "ours" and b is not None]
+        peers = [b["wall_s"] for f, b in win.items() if not f.startswith("ours") and b is not None]
         best_peer = min(peers) if peers else float("nan")
         for family, best in win.items():
             wall = best["wall_s"] if best else float("nan")

@@ -1,6 +1,6 @@
 """Two-way coupled cam drive (issue 5): the cam speed answers the follower's force, so the loop closes.
 
-    python -m scenarios.two_way [--short] [--out results/two_way]
+    python -m scenarios.two_way [--short] [--out results/two_way] [--replot]
 
 The paper's axial rod (``PAPER_SPEC``, N = 10, "exact" modal stepper) on the ``CamDrive`` FMU: a cycloidal
 rise and return of 0.02 m over pi each, on a shaft of inertia J driven at omega_set = 100 pi rad/s by a motor
@@ -13,13 +13,25 @@ inertia is twice the shaft's at mid-rise. For a rigid rod an explicit exchange o
 m s'^2 / J = 2 > 1 (the added-mass instability), while over a short step the elastic rod takes less force
 than m a, so small steps are stable and large ones are not. ``c_m = 0.025`` N.m.s/rad gives the motor a time
 constant J / c_m = 2 ms, a fifth of the rise, so it restores the speed within the cycle without hiding the
-dip (the shaft slows from 314 to about 229 rad/s at mid-rise).
+dip (the shaft slows from 314 to 229.7 rad/s at mid-rise and overshoots to 394.6 rad/s as the decelerating
+follower gives its energy back). The rod has 2 % modal damping (``DAMPING``: why, see there).
 
-Delivers (a) a monolithic reference (one ODE for (q, y, theta, omega), scipy DOP853 at rtol 1e-8);
-(b) the co-simulation error against it for Jacobi and Gauss-Seidel (cam first) with its observed order;
-(c) the largest stable communication step of each ordering by bisection over FMU runs; (d) the linear
-prediction: the spectral radius of the one-step map of the linearised scheme, built by perturbing the
-combined state through one step of fsm_core.Simulation + CamDrive; (e) CSV, summary.json and a chart.
+Delivers (a) a monolithic reference (one ODE for (q, y, theta, omega), scipy DOP853 at rtol 1e-8), over
+two cam revolutions (T_REF; the motor brings the speed back each revolution, to 371 rad/s at theta = 0,
+and the second revolution is the periodic state: that speed repeats to 0.03 %); (b) the co-simulation
+error against it over 0-T_END for Jacobi and Gauss-Seidel (cam first) with its observed order; (c) the
+measured stability limit of each ordering: bisection on dt over FMU runs of REVOLUTIONS revolutions,
+"stable" when the run's departure from periodicity (:func:`departures`: the change of omega(theta) from
+one revolution to the next) does not grow from revolution to revolution (:func:`is_periodic`); (d) the
+predicted limit: the first dt where the largest non-trivial Floquet multiplier of the scheme (of the
+monodromy of its one-step map linearised along the monolithic periodic revolution, :func:`monodromy`)
+exceeds 1; (e) CSV, summary.json and a chart.
+
+Both (c) and (d) ask the same question, whether a perturbation of the discrete co-simulation grows from one
+revolution to the next. Measured (FMU runs, bisection to 2 %) over predicted (bisection to 2 %): Jacobi
+50.3 / 49.5 us = 1.02, Gauss-Seidel 93.0 / 92.3 us = 1.01. The earlier criteria (spectral radius of
+frozen-time one-step maps against an error > 100 % within 10 ms) answered different questions and differed
+by 1.4-1.7x (59.9 / 36.1 us and 94.5 / 66.0 us).
 """
 
 from __future__ import annotations
@@ -34,15 +46,21 @@ from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
 
 from fsm_core import BaseState, BeamSystem, CamDrive, CamProfile, Simulation, discretise, equilibrium, outputs
 from fsm_core.base import BasePiece
+from fsm_core.fixed_step import RK4, explicit_rk_step
 
 from .paper_core import PAPER_SPEC
 
 OMEGA_SET = 100.0 * math.pi                 # [rad/s], the paper's cam speed
 J, C_M = 5e-5, 0.025                        # [kg.m2], [N.m.s/rad]: see the module docstring
 N_SEGMENTS = 10
+# The rod's modal damping ratio (stiffness-proportional, README "Damping"). Undamped (0), the explicit
+# exchange makes the rod's neutral modes grow at every step size (spectral radius 1.0004-1.002 at 5 us,
+# 1.007-1.010 at 10 us, measured at 3-6 ms with step_jacobian), so there is no sharp limit to find; 2 %,
+# within the 0.5-2 % usual for a steel rod with joints, damps them and leaves the coupling instability.
 DAMPING = 0.02
 CAM = {"rise": 0.02, "rise_angle": math.pi, "dwell_high_angle": 0.0, "return_angle": math.pi,
        "dwell_low_angle": 0.0, "rise_law": "cycloidal", "return_law": "cycloidal", "phase": 0.0,
@@ -54,7 +72,18 @@ CAM_TO_BEAM = (("s", "x_base"), ("v", "v_base"), ("a", "a_base"))
 CAM_OUT = ("s", "v", "a", "theta", "omega", "torque")
 BEAM_OUT = ("F_base", "v_tip", "x_tip")
 REF_RTOL = 1e-8                             # reference: 2e-9 of F_base's peak from rtol 1e-9 (0-3 ms)
-UNSTABLE_ERROR = 1.0                        # an error above 100 % of the peak counts as unstable
+UNSTABLE_ERROR = 1.0                        # an error above 100 % of the peak counts as unstable (10 ms runs)
+REV_TIME = 21.5e-3                          # [s] run time per cam revolution (the first takes 21.1 ms, then 20.7)
+REVOLUTIONS = 5                             # stability runs: 5 revolutions, growth fitted over d_2..d_4
+DEPARTURE_FLOOR = 1e-4                      # departures below 1e-4 omega_set count as periodic (see is_periodic)
+# A stable scheme need not settle to an exactly periodic run: a revolution is not a whole number of steps
+# (229.8 at 90 us), so each revolution meets the cam with another step phase and the departures settle to a
+# plateau (about 1 % of omega_set just below the Gauss-Seidel limit), whose fitted growth scatters about 1
+# (0.87-1.07 measured there). Growth counts from 1.25 per revolution; the multiplier is so steep in dt that
+# 1 and 1.25 are about 1 % of dt apart or less (Jacobi 1.01 at 49.5 us, 6.7 at 52.2 us; Gauss-Seidel 0.83 at
+# 92.3 us, 2.2 at 92.8 us).
+GROWTH_LIMIT = 1.25
+T_REF = 44e-3                               # [s] monolithic reference: two revolutions (the second is periodic)
 
 
 def beam_model(n_segments: int = N_SEGMENTS, damping_ratio: float = DAMPING):
@@ -280,12 +309,43 @@ def errors(rows: dict, ref: Monolithic, sol) -> dict:
              "F_base": (rows["beam.F_base"], r["F_base"]), "v_tip": (rows["beam.v_tip"], r["v_tip"])}
     return {k: float(np.max(np.abs(a - b)) / np.max(np.abs(b))) for k, (a, b) in pairs.items()}
 
-
 def is_stable(rows: dict, failure, ref: Monolithic, sol, t_end: float = T_END) -> bool:
-    """Stable: the run reached t_end without a refused step and every error is within UNSTABLE_ERROR."""
+    """Finite-run criterion of the 10 ms runs (kept for the error study): the run reached t_end without a
+    refused step and every error is within UNSTABLE_ERROR. Not the stability limit: see :func:`is_periodic`."""
     if failure or rows["time"][-1] < t_end - 2 * (rows["time"][1] - rows["time"][0]):
         return False
     return max(errors(rows, ref, sol).values()) <= UNSTABLE_ERROR
+
+
+def departures(rows: dict) -> np.ndarray:
+    """d_k, k = 1, 2, ...: max over revolution k of |omega(theta) - omega(theta - 2 pi)| / omega_set, the
+    change of the shaft speed from one revolution to the next at the same cam angle (so a phase drift does
+    not count); omega(theta - 2 pi) is a cubic spline through the whole run. Only complete revolutions."""
+    theta, omega = rows["cam.theta"], rows["cam.omega"]
+    if len(theta) < 4 or np.any(np.diff(theta) <= 0):
+        return np.array([])
+    spline = CubicSpline(theta, omega)
+    k = np.floor(theta / (2 * math.pi)).astype(int)
+    return np.array([np.max(np.abs(omega[k == r] - spline(theta[k == r] - 2 * math.pi))) / OMEGA_SET
+                     for r in range(1, k[-1])])
+
+
+def growth_per_revolution(d: np.ndarray) -> float:
+    """Measured Floquet multiplier: exp(slope) of ln d_k against k over k >= 2 (d_1 still holds the start
+    transient: the shaft starts at omega_set, the periodic state passes theta = 0 at 371 rad/s)."""
+    k = np.arange(2, len(d) + 1)
+    return float(np.exp(np.polyfit(k, np.log(np.maximum(d[1:], 1e-300)), 1)[0]))
+
+
+def is_periodic(rows: dict, failure, revolutions: int = REVOLUTIONS) -> bool:
+    """Stable in the Floquet sense: the run covered ``revolutions`` cam revolutions without a refused step
+    or divergence, and its departure from periodicity does not grow from revolution to revolution
+    (growth_per_revolution <= GROWTH_LIMIT) unless it stays below DEPARTURE_FLOOR (settled to the spline's
+    accuracy)."""
+    d = departures(rows)
+    if failure or len(d) < revolutions - 1:
+        return False
+    return bool(d[-1] < DEPARTURE_FLOOR or growth_per_revolution(d[:revolutions - 1]) <= GROWTH_LIMIT)
 
 
 def bisect_limit(stable, lo: float, hi: float, rel: float = 0.02, log=print) -> tuple[float, float]:
@@ -350,28 +410,136 @@ def step_jacobian(model, z: np.ndarray, t: float, dt: float, ordering: str) -> n
                     / (2 * eps[i]))
     return np.column_stack(cols)
 
+# ---------------------------------------------------------------- (d') Floquet multiplier of the scheme
+#
+# The coupled scene is autonomous and, under the motor, settles to a periodic motion of one cam revolution
+# (period 20.7 ms). The question both sides answer: does a perturbation of the co-simulation grow from one
+# revolution to the next? Theory: the monodromy M = J_{N-1} ... J_1 J_0 of the scheme's one-step map,
+# linearised along the monolithic periodic solution at t_j = t_0 + j dt, N = round(T / dt) steps; its
+# eigenvalues are the discrete Floquet multipliers (Floquet theory of maps: Nayfeh & Balachandran, Applied
+# Nonlinear Dynamics, Wiley 1995, sec. 7.1-7.2). An autonomous system's monodromy has the trivial multiplier 1
+# (a shift along the orbit, the cam phase); the others are small for small steps (at 10 us 0.0065 Jacobi,
+# 0.0015 Gauss-Seidel: motor and rod damping), so the scheme is stable iff the largest non-trivial one is
+# below 1.
 
-def spectral_radius(model, z: np.ndarray, t: float, dt: float, ordering: str) -> float:
-    """Largest |eigenvalue| of the one-step map: > 1 means a perturbation grows every step."""
-    return float(np.max(np.abs(np.linalg.eigvals(step_jacobian(model, z, t, dt, ordering)))))
+def beam_step_map(model, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The beam's step as an affine map (the axial rod is linear): (B_x, B_u, f) with
+    d(q, y, x_b, v_b, a_b)(t + dt) = B_x d(q, y, x_b, v_b, a_b)(t) + B_u d(x_in, v_in, a_in), shapes
+    (2n + 3, 2n + 3) and (2n + 3, 3), and dF_base = f . d(q, y, x_b, v_b, a_b), shape (2n + 3,) [N per unit].
+    (x_b, v_b, a_b) is the running base input: a new input that differs from it is a jump (impulsive Kane)."""
+    n = model.n_dof
+    scale = np.concatenate([np.full(n, 1e-6), np.full(n, 1e-3), [1e-3, 1e-2, 10.0], [1e-3, 1e-2, 10.0]])
+
+    def step(w):
+        sim = Simulation(model, BasePiece(0.0, BaseState(*w[2 * n:2 * n + 3]), "taylor"), q0=w[:n],
+                         y0=w[n:2 * n], integrator="exact")
+        F = sim.scalars()["F_base"]
+        sim.set_input(*w[2 * n + 3:])
+        sim.step_to(dt)
+        b = sim.system.base(sim.t)
+        return np.concatenate([sim.q, sim.y, [b.x, b.v, b.a, F]])
+    cols = [(step(e) - step(-e)) / (2 * h) for h, e in zip(scale, np.diag(scale))]
+    M = np.column_stack(cols)                             # exact up to rounding: the map is affine
+    return M[:-1, :2 * n + 3], M[:-1, 2 * n + 3:], M[-1, :2 * n + 3]
 
 
-def frozen_growth(ref: Monolithic, sol, t: float) -> float:
-    """Largest real part [1/s] of the eigenvalues of the monolithic ODE linearised at sol(t): the rate at
-    which the physics itself lets a perturbation grow (F s'' < 0 is a negative stiffness in theta)."""
-    z = sol.sol(t)
-    scale = np.concatenate([np.full(ref.model.n_dof, 1e-6), np.full(ref.model.n_dof, 1e-3), [1e-2, 1e-2]])
-    eps = 1e-6 * np.maximum(np.abs(z), scale)
-    A = np.column_stack([(ref.rhs(t, z + e) - ref.rhs(t, z - e)) / (2 * e[i])
-                         for i, e in enumerate(np.diag(eps))])
-    return float(np.max(np.linalg.eigvals(A).real))
+def cam_output_jacobian(drive: CamDrive, theta: float, omega: float, F: float) -> np.ndarray:
+    """d(s, v, a) / d(theta, omega, F) of the drive's outputs (module docstring of fsm_core.cam_drive:
+    v = s' omega, a = s'' omega^2 + s' omega_dot, J omega_dot = c_m (omega_set - omega) - F s'), shape (3, 3)."""
+    s, ds, d2s, d3s = (float(x) for x in drive.profile.follower(theta))
+    omega_dot = (drive.c_m * (drive.omega_set - omega) - F * ds) / drive.J
+    return np.array([[ds, 0.0, 0.0], [d2s * omega, ds, 0.0],
+                     [d3s * omega**2 + d2s * omega_dot - ds * F * d2s / drive.J,
+                      2 * d2s * omega - ds * drive.c_m / drive.J, -ds * ds / drive.J]])
 
 
-def numerical_radius(ref: Monolithic, sol, points: dict, dt: float, ordering: str) -> float:
-    """max over the operating points of rho(one-step map) / max(1, exp(sigma dt)): above 1 the scheme makes a
-    perturbation grow faster than the frozen physics does. ``points`` maps t to (scheme state, sigma)."""
-    return max(spectral_radius(ref.model, z, t, dt, ordering) / max(1.0, math.exp(sigma * dt))
-               for t, (z, sigma) in points.items())
+def _cam_steps(drive: CamDrive, theta, omega, F, dt: float, n) -> tuple[np.ndarray, np.ndarray]:
+    """CamDrive.step vectorised over K states (its RK4, n[k] substeps of dt / n[k], F held), (theta, omega)."""
+    K = len(n)
+
+    def rhs(t, x):
+        return np.concatenate(drive.rates(x[:K], x[K:], F))
+
+    x, h, live = np.concatenate([theta, omega]).astype(float), np.tile(dt / n, 2), np.tile(n, 2)
+    for j in range(int(n.max())):
+        x = np.where(j < live, explicit_rk_step(rhs, 0.0, x, h, rhs(0.0, x), RK4), x)
+    return x[:K], x[K:]
+
+
+def cam_step_jacobians(drive: CamDrive, theta, omega, F, dt: float):
+    """d(theta, omega)(t + dt) / d(theta, omega, F) of CamDrive steps from K states, shape (K, 2, 3), by
+    central differences (relative 1e-6), with each state's substep count from CamDrive.substep; and the
+    stepped (theta, omega), each shape (K,)."""
+    n, probe = [], CamDrive(drive.profile, drive.J, drive.c_m, drive.omega_set)   # leaves ``drive`` as it is
+    for a, w, f in zip(theta, omega, F):
+        probe.load_state({"t": 0.0, "theta": float(a), "omega": float(w), "F": float(f)})
+        n.append(math.ceil(dt / probe.substep(float(f))))
+    n, x0 = np.array(n), np.stack([theta, omega, F], axis=1)
+    h = 1e-6 * np.maximum(np.abs(x0), [1e-2, 1.0, 1.0])
+    P = np.empty((len(n), 2, 3))
+    for i in range(3):
+        e = np.zeros_like(x0)
+        e[:, i] = h[:, i]
+        plus, minus = _cam_steps(drive, *(x0 + e).T, dt, n), _cam_steps(drive, *(x0 - e).T, dt, n)
+        P[:, :, i] = np.stack([(p - m) / (2 * h[:, i]) for p, m in zip(plus, minus)], axis=1)
+    return P, _cam_steps(drive, theta, omega, F, dt, n)
+
+
+def scheme_jacobian(beam: tuple, P: np.ndarray, U: np.ndarray, ordering: str) -> np.ndarray:
+    """d z(t + dt) / d z(t) of :func:`one_step`, shape (2n + 6, 2n + 6), from the beam's affine map ``beam``
+    (:func:`beam_step_map`), the cam step's P = d(theta', omega')/d(theta, omega, F_new), shape (2, 3), and
+    U = d(s, v, a)/d(theta, omega, F) at the point the beam reads (Jacobi: at t with the held F; Gauss-Seidel:
+    at t + dt with F_new). F_new = f . x is the beam's force at t; z = (x = (q, y, x_b, v_b, a_b), theta,
+    omega, F_held)."""
+    Bx, Bu, f = beam
+    m = Bx.shape[0]
+    Jz = np.zeros((m + 3, m + 3))
+    Jz[m:m + 2, :m] = np.outer(P[:, 2], f)                 # the cam takes F_new = f . x
+    Jz[m:m + 2, m:m + 2] = P[:, :2]
+    Jz[m + 2, :m] = f                                     # and holds it
+    if ordering == "jacobi":                              # the beam reads u(theta, omega, F_held) at t
+        Jz[:m, :m] = Bx
+        Jz[:m, m:] = Bu @ U
+    else:                                                 # the beam reads u(theta', omega', F_new)
+        Jz[:m, :m] = Bx + Bu @ np.outer(U[:, :2] @ P[:, 2] + U[:, 2], f)
+        Jz[:m, m:m + 2] = Bu @ U[:, :2] @ P[:, :2]
+    return Jz
+
+
+def reference_track(ref: Monolithic, sol, revolution: int, step: float = 2e-6) -> dict:
+    """The monolithic solution over cam revolution ``revolution`` (theta from 2 pi r to 2 pi (r + 1)):
+    {"t0", "period" [s], and cubic splines "theta", "omega", "F_base" of t}, sampled every ``step`` [s]
+    (F_base's fastest content, the rod's 1.3 kHz mode, gets 390 samples a period)."""
+    t = np.arange(0.0, sol.t[-1], 5e-5)
+    theta = sol.sol(t)[-2]
+    t0, t1 = (float(np.interp(2 * math.pi * r, theta, t)) for r in (revolution, revolution + 1))
+    grid = np.arange(max(0.0, t0 - 2e-4), min(sol.t[-1], t1 + 2e-4), step)
+    r = ref.sample(sol, grid)
+    return {"t0": t0, "period": t1 - t0, **{k: CubicSpline(grid, r[k]) for k in ("theta", "omega", "F_base")}}
+
+
+def monodromy(model, drive: CamDrive, track: dict, dt: float, ordering: str) -> np.ndarray:
+    """M = J_{N-1} ... J_0 of the scheme linearised along ``track`` at t_j = t0 + j dt, N = round(T / dt),
+    shape (2n + 6, 2n + 6). The held force at t_j is the track's F_base(t_j - dt), the one the scheme holds."""
+    t = track["t0"] + dt * np.arange(int(round(track["period"] / dt)))
+    theta, omega, F = (track[k](t) for k in ("theta", "omega", "F_base"))
+    held = track["F_base"](np.maximum(t - dt, 0.0))
+    beam = beam_step_map(model, dt)
+    P, (theta1, omega1) = cam_step_jacobians(drive, theta, omega, F, dt)
+    M = np.eye(beam[0].shape[0] + 3)
+    for j in range(len(t)):
+        U = (cam_output_jacobian(drive, theta[j], omega[j], held[j]) if ordering == "jacobi" else
+             cam_output_jacobian(drive, theta1[j], omega1[j], F[j]))
+        M = scheme_jacobian(beam, P[j], U, ordering) @ M
+    return M
+
+
+def floquet_multiplier(M: np.ndarray) -> tuple[float, float]:
+    """(largest |multiplier| without the trivial one, the trivial one): the trivial multiplier is the
+    eigenvalue nearest to 1 (the phase shift; if another one is as near, either leaves a maximum near 1)."""
+    lam = np.linalg.eigvals(M)
+    i = int(np.argmin(np.abs(lam - 1.0)))
+    return float(np.max(np.abs(np.delete(lam, i)))), float(abs(lam[i]))
 
 
 def predicted_limit(radius, steps, rel: float = 0.02) -> tuple[float, list]:
@@ -390,29 +558,18 @@ def predicted_limit(radius, steps, rel: float = 0.02) -> tuple[float, list]:
     return math.sqrt(lo * hi), sorted(seen)
 
 
-def horizon_growth(ref: Monolithic, sol, grid: dict, dt: float, ordering: str) -> float:
-    """ln of the growth of a perturbation over the run by the frozen maps: sum over the steps of
-    ln(numerical radius), as (1/dt) times the trapezoidal integral of ln(radius(t)) over the points of
-    ``grid`` (t -> (scheme state, sigma)), spread over [0, T_END] (ln radius = 0 at both ends: s' = 0)."""
-    ts = [0.0, *grid, T_END]
-    ln_r = [0.0, *(math.log(numerical_radius(ref, sol, {t: grid[t]}, dt, ordering)) for t in grid), 0.0]
-    return float(np.trapezoid(ln_r, ts) / dt)
-
-
-def horizon_limit(ref: Monolithic, sol, grid: dict, ordering: str, error_per_step: float, steps, rel: float):
-    """Finite-run prediction: the first step where the coupling error, error_per_step * dt (first order,
-    from the error study), times the run's growth exp(horizon_growth) reaches UNSTABLE_ERROR."""
-    excess = lambda dt: math.exp(horizon_growth(ref, sol, grid, dt, ordering)) * error_per_step * dt / UNSTABLE_ERROR
-    return predicted_limit(excess, steps, rel)
+def floquet_limit(model, drive: CamDrive, track: dict, ordering: str, steps, rel: float = 0.02):
+    """(predicted limit [s], [(dt, largest non-trivial multiplier)]): the first dt where it exceeds 1."""
+    return predicted_limit(lambda dt: floquet_multiplier(monodromy(model, drive, track, dt, ordering))[0],
+                           steps, rel)
 
 
 # ---------------------------------------------------------------- the study
 
-FULL = {"error_steps": (2.5e-6, 5e-6, 1e-5, 2e-5, 4e-5), "points": (3e-3, 4.5e-3, 6e-3, 7.5e-3),
-        "scan": tuple(np.geomspace(5e-6, 2e-4, 14)), "rel": 0.02,
-        "horizon": tuple(np.linspace(1e-3, 9e-3, 9)), "horizon_scan": tuple(np.geomspace(2e-5, 2e-4, 7))}
-SHORT = {"error_steps": (1e-5, 2e-5, 4e-5), "points": (3e-3, 6e-3),
-         "scan": tuple(np.geomspace(1e-5, 1.6e-4, 5)), "rel": 0.1, "horizon": None}
+FULL = {"error_steps": (2.5e-6, 5e-6, 1e-5, 2e-5, 4e-5), "scan": tuple(np.geomspace(2e-5, 2e-4, 13)),
+        "rel": 0.02, "bracket": (3e-5, 1.6e-4), "track_step": 5e-6}
+SHORT = {"error_steps": (1e-5, 2e-5, 4e-5), "scan": tuple(np.geomspace(2e-5, 1.6e-4, 7)), "rel": 0.1,
+         "bracket": (3e-5, 1.6e-4), "track_step": 5e-6}
 
 
 def order(steps, errs) -> float:
@@ -428,7 +585,7 @@ def _ensure_fmus(dist: Path, log) -> None:
 
 
 def error_study(dist: Path, ref: Monolithic, sol, steps, log=print) -> dict:
-    """(b): errors of both orderings at each step, their orders and wall times."""
+    """(b): errors of both orderings at each step over 0-T_END, their orders and wall times."""
     out = {}
     for ordering in ORDERINGS:
         runs = []
@@ -443,67 +600,67 @@ def error_study(dist: Path, ref: Monolithic, sol, steps, log=print) -> dict:
     return out
 
 
-def limit_study(dist: Path, ref: Monolithic, sol, lo: float, hi: float, rel: float, log=print) -> dict:
-    """(c): the largest stable step of each ordering, bisected over FMU runs."""
+def periodic_probe(run, dt: float, revolutions: int = REVOLUTIONS) -> dict:
+    """One measurement: ``run(dt, t_end)`` -> (rows, failure, wall) over ``revolutions`` revolutions; its
+    departures d_k, measured growth per revolution, and the verdict of :func:`is_periodic`."""
+    rows, failure, wall = run(dt, revolutions * REV_TIME)
+    d = departures(rows)
+    growth = growth_per_revolution(d[:revolutions - 1]) if not failure and len(d) >= revolutions - 1 else None
+    return {"dt": dt, "stable": is_periodic(rows, failure, revolutions), "growth_per_revolution": growth,
+            "departures": d.tolist(), "failure": failure, "wall_time_s": wall}
+
+
+def limit_study(run, lo: float, hi: float, rel: float, log=print) -> dict:
+    """(c): the largest step of each ordering whose periodic departure does not grow, bisected over runs of
+    REVOLUTIONS revolutions; ``run(ordering, dt, t_end)`` -> (rows, failure, wall) (FMUs or core)."""
     out = {}
     for ordering in ORDERINGS:
+        probes = []
+
         def stable(dt):
-            rows, failure, _ = run_fmu(dist, ordering, dt)
-            return is_stable(rows, failure, ref, sol)
+            probes.append(periodic_probe(lambda h, t_end: run(ordering, h, t_end), dt))
+            p = probes[-1]
+            log(f"  {ordering} dt = {dt:.4g} s: growth/rev {p['growth_per_revolution']}, failure {p['failure']}")
+            return p["stable"]
         start = time.perf_counter()
-        log(f"{ordering}: bisecting the stable step in [{lo:g}, {hi:g}] s")
-        ok, bad = bisect_limit(stable, lo, hi, rel, log)
+        ok, bad = bisect_limit(stable, lo, hi, rel, lambda *_: None)
         out[ordering] = {"largest_stable_s": ok, "smallest_unstable_s": bad, "limit_s": math.sqrt(ok * bad),
-                         "wall_time_s": time.perf_counter() - start}
+                         "probes": sorted(probes, key=lambda p: p["dt"]), "wall_time_s": time.perf_counter() - start}
+        log(f"{ordering}: measured limit {math.sqrt(ok * bad):.4g} s")
     return out
 
 
-def prediction_study(ref: Monolithic, sol, cfg: dict, errs: dict, log=print) -> dict:
-    """(d): the numerical spectral radius against dt and its first crossing of 1, per ordering; with
-    cfg["horizon"] also the finite-run prediction of :func:`horizon_limit`."""
-    points = {t: (reference_state(ref, sol, t), frozen_growth(ref, sol, t)) for t in cfg["points"]}
-    log("frozen physical growth rates [1/s]: " + ", ".join(f"t = {t * 1e3:g} ms: {s:.1f}"
-                                                           for t, (_, s) in points.items()))
-    out = {"points_s": list(points), "sigma_per_s": [s for _, s in points.values()]}
+def prediction_study(ref: Monolithic, sol, cfg: dict, log=print) -> dict:
+    """(d): the largest non-trivial Floquet multiplier against dt along the monolithic revolution 1 (the
+    periodic state), and its first crossing of 1, per ordering."""
+    start = time.perf_counter()
+    track = reference_track(ref, sol, 1, cfg["track_step"])
+    out = {"track_t0_s": track["t0"], "period_s": track["period"], "track_wall_time_s": time.perf_counter() - start}
     for ordering in ORDERINGS:
         start = time.perf_counter()
-        limit, seen = predicted_limit(lambda dt: numerical_radius(ref, sol, points, dt, ordering), cfg["scan"],
-                                      cfg["rel"])
-        out[ordering] = {"predicted_limit_s": limit, "radius": [[dt, r] for dt, r in seen],
+        limit, seen = floquet_limit(ref.model, ref.drive, track, ordering, cfg["scan"], cfg["rel"])
+        out[ordering] = {"predicted_limit_s": limit, "multiplier": [[dt, r] for dt, r in seen],
                          "wall_time_s": time.perf_counter() - start}
-        log(f"{ordering}: predicted limit {limit:.4g} s ({time.perf_counter() - start:.1f} s)")
-        if cfg.get("horizon"):
-            out[ordering].update(_horizon(ref, sol, cfg, errs[ordering]["runs"], ordering, log))
+        log(f"{ordering}: Floquet multiplier crosses 1 at {limit:.4g} s ({time.perf_counter() - start:.1f} s)")
     return out
-
-
-def _horizon(ref, sol, cfg, runs, ordering, log) -> dict:
-    """The finite-run prediction, with the first-order error constant of the smallest step."""
-    start = time.perf_counter()
-    grid = {t: (reference_state(ref, sol, t), frozen_growth(ref, sol, t)) for t in cfg["horizon"]}
-    per_step = max(runs[0][k] for k in SIGNALS) / runs[0]["dt"]
-    limit, seen = horizon_limit(ref, sol, grid, ordering, per_step, cfg["horizon_scan"], 0.05)
-    log(f"{ordering}: finite-run prediction {limit:.4g} s ({time.perf_counter() - start:.1f} s)")
-    return {"horizon_limit_s": limit, "error_per_step_per_s": per_step,
-            "horizon_excess": [[dt, r] for dt, r in seen], "horizon_wall_time_s": time.perf_counter() - start}
 
 
 def study(out: Path, short: bool = False, dist: Path = Path("dist"), plot: bool = True, log=print) -> dict:
-    """Run (a)-(e) and write two_way_errors.csv, two_way_radius.csv, summary.json and two_way_coupling.png."""
+    """Run (a)-(e) and write two_way_errors.csv, two_way_floquet.csv, two_way_probes.csv, summary.json and
+    two_way_coupling.png."""
     cfg = SHORT if short else FULL
     out.mkdir(parents=True, exist_ok=True)
     _ensure_fmus(dist, log)
     ref = Monolithic(beam_model(), make_drive())
     start = time.perf_counter()
-    sol = ref.solve(T_END)
+    sol = ref.solve(T_REF)
     mono_wall = time.perf_counter() - start
-    log(f"monolithic reference: {sol.nfev} evaluations, {mono_wall:.1f} s")
+    log(f"monolithic reference over {T_REF * 1e3:g} ms: {sol.nfev} evaluations, {mono_wall:.1f} s")
     errs = error_study(dist, ref, sol, cfg["error_steps"], log)
-    pred = prediction_study(ref, sol, cfg, errs, log)
-    lo, hi = cfg["error_steps"][-1], 4 * max(cfg["scan"])
-    limits = limit_study(dist, ref, sol, lo, hi, cfg["rel"], log)
+    pred = prediction_study(ref, sol, cfg, log)
+    limits = limit_study(lambda o, dt, t_end: run_fmu(dist, o, dt, t_end), *cfg["bracket"], cfg["rel"], log)
     summary = _summary(ref, sol, mono_wall, errs, limits, pred, short)
-    _write_csv(out, errs, pred)
+    _write_csv(out, errs, pred, limits)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plot:
         _plot(out / "two_way_coupling.png", errs, limits, pred)
@@ -511,69 +668,85 @@ def study(out: Path, short: bool = False, dist: Path = Path("dist"), plot: bool 
 
 
 def _summary(ref, sol, mono_wall, errs, limits, pred, short) -> dict:
-    r = ref.sample(sol, np.linspace(0.0, T_END, 201))
+    r = ref.sample(sol, np.linspace(0.0, T_REF, 441))
     return {
         "short": short, "t_end_s": T_END, "J_kg_m2": J, "c_m_N_m_s_per_rad": C_M, "omega_set_rad_per_s": OMEGA_SET,
-        "n_segments": N_SEGMENTS, "damping_ratio": DAMPING, "cam": CAM,
-        "rod_mass_kg": float(ref.model.mass.sum()), "reflected_mass_at_mid_rise_kg": J / (2 * CAM["rise"] / math.pi) ** 2,
-        "reference": {"method": "DOP853", "rtol": REF_RTOL, "evaluations": int(sol.nfev), "wall_time_s": mono_wall,
+        "n_segments": N_SEGMENTS, "damping_ratio": DAMPING, "cam": CAM, "revolutions": REVOLUTIONS,
+        "rod_mass_kg": float(ref.model.mass.sum()),
+        "reflected_mass_at_mid_rise_kg": J / (2 * CAM["rise"] / math.pi) ** 2,
+        "reference": {"method": "DOP853", "rtol": REF_RTOL, "t_end_s": T_REF, "evaluations": int(sol.nfev),
+                      "wall_time_s": mono_wall, "period_s": pred["period_s"],
                       "omega_min_rad_per_s": float(r["omega"].min()), "omega_max_rad_per_s": float(r["omega"].max()),
                       "F_base_min_N": float(r["F_base"].min()), "F_base_max_N": float(r["F_base"].max())},
         "errors": errs,
         "stability": {o: {**limits[o], "predicted_limit_s": pred[o]["predicted_limit_s"],
-                          "measured_over_predicted": limits[o]["limit_s"] / pred[o]["predicted_limit_s"],
-                          "horizon_limit_s": pred[o].get("horizon_limit_s"),
-                          "measured_over_horizon": limits[o]["limit_s"] / pred[o]["horizon_limit_s"]
-                          if pred[o].get("horizon_limit_s") else None}
+                          "measured_over_predicted": limits[o]["limit_s"] / pred[o]["predicted_limit_s"]}
                       for o in ORDERINGS},
         "prediction": pred,
     }
 
 
-def _write_csv(out: Path, errs: dict, pred: dict) -> None:
+def _write_csv(out: Path, errs: dict, pred: dict, limits: dict) -> None:
     with (out / "two_way_errors.csv").open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["ordering", "dt [s]", *(f"error {k} [1]" for k in SIGNALS), "wall time [s]", "failure"])
         for o in ORDERINGS:
             for r in errs[o]["runs"]:
                 w.writerow([o, r["dt"], *(r[k] for k in SIGNALS), r["wall_time_s"], r["failure"] or ""])
-    with (out / "two_way_radius.csv").open("w", newline="") as f:
+    with (out / "two_way_floquet.csv").open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["ordering", "dt [s]", "numerical spectral radius [1]"])
+        w.writerow(["ordering", "dt [s]", "largest non-trivial Floquet multiplier per revolution [1]"])
         for o in ORDERINGS:
-            w.writerows([o, dt, r] for dt, r in pred[o]["radius"])
+            w.writerows([o, dt, r] for dt, r in pred[o]["multiplier"])
+    with (out / "two_way_probes.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["ordering", "dt [s]", "stable", "measured growth per revolution [1]",
+                    *(f"departure d_{k} [1]" for k in range(1, REVOLUTIONS)), "failure"])
+        for o in ORDERINGS:
+            for p in limits[o]["probes"]:
+                d = (p["departures"] + [""] * REVOLUTIONS)[:REVOLUTIONS - 1]
+                w.writerow([o, p["dt"], p["stable"], p["growth_per_revolution"] or "", *d, p["failure"] or ""])
 
 
 def _plot(path: Path, errs: dict, limits: dict, pred: dict) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, (ax_e, ax_r) = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, (ax_e, ax_r) = plt.subplots(1, 2, figsize=(14.5, 4.8))
     for o, color in zip(ORDERINGS, ("C0", "C1")):
         runs = errs[o]["runs"]
         dts = [r["dt"] * 1e6 for r in runs]
         for k, style in zip(SIGNALS, ("-o", "--s", ":^")):
             ax_e.loglog(dts, [r[k] for r in runs], style, color=color, ms=4,
                         label=f"{o}, {k} (order {errs[o]['orders'][k]:.2f})")
-        radius = np.array(pred[o]["radius"])
-        ax_r.semilogx(radius[:, 0] * 1e6, radius[:, 1], "-o", color=color, ms=3, label=f"{o}: linear map")
-        ax_r.axvline(pred[o]["predicted_limit_s"] * 1e6, color=color, ls=":", lw=1.2,
-                     label=f"{o}: radius = 1 at {pred[o]['predicted_limit_s'] * 1e6:.1f} µs")
-        if pred[o].get("horizon_limit_s"):
-            ax_r.axvline(pred[o]["horizon_limit_s"] * 1e6, color=color, ls="-.", lw=1,
-                         label=f"{o}: finite-run prediction {pred[o]['horizon_limit_s'] * 1e6:.1f} µs")
-        ax_r.axvline(limits[o]["limit_s"] * 1e6, color=color, ls="--", lw=1.5,
-                     label=f"{o}: measured limit {limits[o]['limit_s'] * 1e6:.1f} µs")
+        mult = np.array(pred[o]["multiplier"])
+        ax_r.loglog(mult[:, 0] * 1e6, mult[:, 1], "-", color=color, lw=1.5, label=f"{o}: Floquet multiplier (theory)")
+        probes = limits[o]["probes"]
+        grown = [(p["dt"] * 1e6, p["growth_per_revolution"]) for p in probes if p["growth_per_revolution"]]
+        failed = [p["dt"] * 1e6 for p in probes if p["growth_per_revolution"] is None]
+        if grown:
+            ax_r.loglog(*zip(*grown), "o", color=color, ms=5, mfc="none", label=f"{o}: measured growth / revolution")
+        if failed:
+            ax_r.loglog(failed, [1e4] * len(failed), "x", color=color, ms=6, label=f"{o}: run diverged")
+        p_lim, m_lim = pred[o]["predicted_limit_s"] * 1e6, limits[o]["limit_s"] * 1e6
+        ax_r.axvline(p_lim, color=color, ls=":", lw=1.2, label=f"{o}: predicted {p_lim:.1f} µs")
+        ax_r.axvline(m_lim, color=color, ls="--", lw=1.2,
+                     label=f"{o}: measured {m_lim:.1f} µs (ratio {m_lim / p_lim:.2f})")
+    ax_e.set_xticks(dts, [f"{d:g}" for d in dts])
+    ax_e.minorticks_off()
     ax_r.axhline(1.0, color="k", lw=0.8)
     ax_e.set_xlabel("communication step dt [µs]")
     ax_e.set_ylabel("max |co-sim − monolithic| / peak [1]")
     ax_e.set_title("Error against the monolithic reference (0–10 ms)", fontsize=10)
     ax_e.legend(fontsize=7)
     ax_r.set_xlabel("communication step dt [µs]")
-    ax_r.set_ylabel("spectral radius of the step map / physical growth [1]")
-    ax_r.set_title("Stability: linear step map and FMU runs (bisection)", fontsize=10)
-    ax_r.set_ylim(0.9, 1.5)
-    ax_r.legend(fontsize=7)
+    ax_r.set_ylabel("growth of a perturbation per cam revolution [1]")
+    ax_r.set_title(f"Stability: Floquet multiplier vs. FMU runs of {REVOLUTIONS} revolutions", fontsize=10)
+    ax_r.set_ylim(1e-4, 3e4)
+    ticks = [20, 30, 50, 70, 100, 150, 200]
+    ax_r.set_xticks(ticks, [str(t) for t in ticks])
+    ax_r.minorticks_off()
+    ax_r.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.suptitle(f"Two-way cam drive: J = {J:g} kg·m², c_m = {C_M:g} N·m·s/rad, paper rod N = {N_SEGMENTS}")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -585,13 +758,18 @@ def main(argv=None) -> int:
     parser.add_argument("--short", action="store_true", help="the CI version: fewer steps, coarser bisection")
     parser.add_argument("--out", type=Path, default=Path("results/two_way"))
     parser.add_argument("--dist", type=Path, default=Path("dist"), help="where the FMUs are (built if stale)")
+    parser.add_argument("--replot", action="store_true", help="redraw the chart from OUT/summary.json")
     args = parser.parse_args(argv)
+    if args.replot:
+        s = json.loads((args.out / "summary.json").read_text())
+        _plot(args.out / "two_way_coupling.png", s["errors"], s["stability"], s["prediction"])
+        return 0
     start = time.perf_counter()
     s = study(args.out, args.short, args.dist)
     for o in ORDERINGS:
         st = s["stability"][o]
-        print(f"{o}: largest stable step {st['largest_stable_s'] * 1e6:.2f} µs (measured), predicted "
-              f"{st['predicted_limit_s'] * 1e6:.2f} µs; orders " +
+        print(f"{o}: stable limit {st['limit_s'] * 1e6:.2f} µs measured, {st['predicted_limit_s'] * 1e6:.2f} µs "
+              f"predicted (ratio {st['measured_over_predicted']:.3f}); orders " +
               ", ".join(f"{k} {v:.2f}" for k, v in s["errors"][o]["orders"].items()))
     print(f"wrote {args.out} in {time.perf_counter() - start:.0f} s")
     return 0

@@ -7,12 +7,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from scenarios.bench_common import have
-from scenarios.bench_spinup import (SPIN_QUICK_STOP, SPIN_QUICK_TIMES, cheapest, hinge_chain_xml, hub_rate,
-                                    measured_order, mujoco_spin, ours_spin, ours_spin_with, richardson, spinup_table)
+from scenarios.bench_spinup import (BENDING_MODEL, SPIN_QUICK_STOP, SPIN_QUICK_TIMES, cheapest, hinge_chain_xml,
+                                    hub_rate, measured_order, mujoco_spin, ours_spin, ours_spin_with, richardson,
+                                    spinup_table, tip_deflection)
 from scenarios.spinup import SPINUP
 
-needs_mujoco = pytest.mark.skipif(not have("mujoco"), reason="mujoco is not installed (pip install fsm-beam[bench])")
 BETA1_L = 1.8751040687   # first root of cos βL cosh βL = −1 (clamped-free Euler–Bernoulli beam)
 
 
@@ -43,7 +42,6 @@ def test_rigid_link_chain_converges_to_the_euler_bernoulli_cantilever():
     assert 1.8 < np.log2(abs(err[1] / err[2])) < 2.2
 
 
-@needs_mujoco
 def test_mujoco_hinge_chain_vibrates_at_the_rigid_link_chain_eigenvalue():
     """Free vibration in the first mode (hub held by its armature): the zero crossings of MuJoCo's RK4 run
     give ω1 of the numpy eigenproblem of rigid_link_chain to 1e-5."""
@@ -81,7 +79,6 @@ def quick_reference():
     return richardson(q[1], q[2], measured_order(*q))
 
 
-@needs_mujoco
 def test_mujoco_hinge_chain_and_our_chain_converge_to_the_same_deflections(quick_reference):
     """Two independent codes: MuJoCo's hinge chain (RK4, hub prescribed) at N = 2, 4, 8 extrapolated in N
     meets our chain's extrapolation to 1e-3; the shear and axial flexibility it lacks matter less."""
@@ -108,7 +105,23 @@ def test_quick_table_search_finds_a_generalized_alpha_row_that_meets_1e2(quick_r
     ours = next(c for c in summary if c["family"] == "ours")
     peers = [c["wall_s"] for c in summary if c["family"] != "ours" and np.isfinite(c["wall_s"])]
     assert ours["error"] < 1e-2 and ours["wall_s"] <= best["wall_s"]
-    if peers:
-        assert ours["ratio_to_best_peer"] == pytest.approx(ours["wall_s"] / min(peers))
-    if have("mujoco"):
-        assert info["mujoco_model_difference"] < 1e-3
+    assert peers                                      # the test extra installs MuJoCo and Exudyn
+    assert ours["ratio_to_best_peer"] == pytest.approx(ours["wall_s"] / min(peers))
+    assert info["mujoco_model_difference"] < 1e-3
+    # our "bending" chain: its own family, not a peer; it converges to Euler–Bernoulli, within 1e-3 of the
+    # shear-flexible reference for this slender beam (as MuJoCo's hinge chain does)
+    bending = next(c for c in summary if c["family"] == BENDING_MODEL)
+    assert bending["error"] < 1e-2 and np.isfinite(bending["wall_s"])
+    assert bending["ratio_to_best_peer"] == pytest.approx(bending["wall_s"] / min(peers))
+    assert info["bending_model_difference"] < 1e-3
+
+
+def test_bending_tip_deflection_is_the_chains_tip_in_the_base_frame():
+    """The benchmark's l Σ sin φ_i of the hinge angles equals the core's tip position in the base frame."""
+    from dataclasses import replace
+
+    from fsm_core import Simulation, discretise
+    from scenarios.spinup import base_angle
+    sim = Simulation(discretise(replace(SPINUP, n_segments=5, dofs="bending")), base_angle, initial="comoving",
+                     q0=np.random.default_rng(2).uniform(-0.6, 0.6, 5), y0=np.zeros(5), t0=3.0)
+    assert tip_deflection(sim) == pytest.approx(sim.outputs().tip_in_base[1], rel=1e-13)

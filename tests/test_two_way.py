@@ -1,5 +1,6 @@
 """Two-way coupled cam drive (issue 5): CamDrive against closed forms, its FMU's statuses, and the coupled
-scene's convergence order and stability limit against the monolithic reference and the linear prediction.
+scene's convergence order against the monolithic reference and its stability limit (runs over several cam
+revolutions) against the Floquet multiplier of the linearised scheme.
 
 Closed forms used:
 - F = 0: J omega_dot = c_m (omega_set - omega), so omega = omega_set + (omega0 - omega_set) exp(-t / tau),
@@ -7,6 +8,8 @@ Closed forms used:
 - c_m = 0, constant F: d/dt (J omega^2 / 2) = -F s'(theta) omega = -F ds/dt, so
   J (omega1^2 - omega0^2) / 2 = -F (s(theta1) - s(theta0)) (energy balance).
 - J -> infinity: the speed stays omega_set and the motion is CamProfile's constant-speed law.
+- A geometric signal mu^(theta / 2 pi) sin(3 theta): its change per revolution grows exactly by mu.
+- Floquet theory (autonomous periodic motion: a trivial multiplier 1; stability iff the others are < 1).
 """
 
 import math
@@ -182,16 +185,22 @@ def test_fmu_bad_parameter_is_fatal_with_its_range(cam_fmu):
 
 # ---------------------------------------------------------------- the coupled scene
 
+REF_RTOL = 1e-6       # the fixture's DOP853 tolerance: errors ~1e-6 of the peaks, far below what is checked
+                      # here (co-simulation errors >= 1e-3, energy balance 2e-3, Floquet limits 5 %)
+
+
 @pytest.fixture(scope="module")
 def reference():
+    """The monolithic run over the first cam revolution (21.1 ms) and its track for the Floquet monodromy."""
     ref = tw.Monolithic(tw.beam_model(), tw.make_drive())
-    return ref, ref.solve(tw.T_END)
+    sol = ref.solve(21.5e-3, rtol=REF_RTOL)
+    return ref, sol, tw.reference_track(ref, sol, 0, 5e-6)
 
 
 def test_monolithic_reference_keeps_the_energy_balance(reference):
     """Over the run, the motor's work = change of shaft + rod energy + damper losses + tip-load work; checked
     via the shaft alone: J d(omega^2/2)/dt = tau_m omega - F s' omega, integrated along the solution."""
-    ref, sol = reference
+    ref, sol, _ = reference
     t = np.linspace(0.0, tw.T_END, 401)
     r = ref.sample(sol, t)
     ds = PROFILE.follower(r["theta"])[1]
@@ -203,7 +212,7 @@ def test_monolithic_reference_keeps_the_energy_balance(reference):
 
 @pytest.mark.parametrize("ordering", tw.ORDERINGS)
 def test_cosimulation_converges_to_the_monolithic_run(reference, ordering):
-    ref, sol = reference
+    ref, sol, _ = reference
     steps = (1e-5, 2e-5)
     errs = [tw.errors(tw.run_core(ordering, dt)[0], ref, sol) for dt in steps]
     for k in tw.SIGNALS:
@@ -211,20 +220,84 @@ def test_cosimulation_converges_to_the_monolithic_run(reference, ordering):
     assert max(errs[0].values()) < 0.02
 
 
-def test_stability_limit_against_the_linear_prediction(reference):
-    """Jacobi: the largest stable step of the core co-simulation against the first step at which the
-    spectral radius of the linearised one-step map exceeds the frozen physical growth. The crossing is the
-    limit for an unbounded run; a 10 ms run needs the perturbation to grow by the inverse of the coupling
-    error (about 1/0.05) before it counts as unstable, which takes ln(20)/ln(rho) ~ 50-100 steps near
-    mid-rise, so the measured limit lies above the crossing: we found 1.3-1.8 times it."""
-    ref, sol = reference
-    points = {t: (tw.reference_state(ref, sol, t), tw.frozen_growth(ref, sol, t)) for t in (3e-3, 6e-3)}
-    predicted, _ = tw.predicted_limit(lambda dt: tw.numerical_radius(ref, sol, points, dt, "jacobi"),
-                                      (1e-5, 2e-5, 4e-5, 8e-5), rel=0.1)
+@pytest.mark.parametrize("ordering", tw.ORDERINGS)
+def test_assembled_step_jacobian_equals_finite_differences_of_the_scheme(reference, ordering):
+    """scheme_jacobian (beam affine map x chain rule x vectorised cam steps) against central differences of
+    one_step, which runs the real units (Simulation, CamDrive) through exchange_and_step."""
+    ref, sol, _ = reference
+    t, dt = 3e-3, 5e-5
+    z = tw.reference_state(ref, sol, t)
+    want = tw.step_jacobian(ref.model, z, t, dt, ordering)
+    P, (theta1, omega1) = tw.cam_step_jacobians(ref.drive, z[-3:-2], z[-2:-1], z[-1:], dt)
+    U = (tw.cam_output_jacobian(ref.drive, z[-3], z[-2], z[-1]) if ordering == "jacobi" else
+         tw.cam_output_jacobian(ref.drive, theta1[0], omega1[0], z[-1]))
+    got = tw.scheme_jacobian(tw.beam_step_map(ref.model, dt), P[0], U, ordering)
+    assert np.max(np.abs(got - want)) <= 1e-8 * np.max(np.abs(want))
 
-    def stable(dt):
-        rows, failure, _ = tw.run_core("jacobi", dt)
-        return tw.is_stable(rows, failure, ref, sol)
-    ok, bad = tw.bisect_limit(stable, 2e-5, 1.6e-4, rel=0.1, log=lambda *_: None)
-    measured = math.sqrt(ok * bad)
-    assert 1.0 <= measured / predicted <= 2.2, (measured, predicted)
+
+def test_departures_and_growth_of_a_known_geometric_signal():
+    """omega = omega_set + A mu^(theta / 2 pi) sin(3 theta): the change from one revolution to the next at the
+    same angle is A mu^(theta / 2 pi) (1 - 1/mu) sin(3 theta) (closed form), so d_k is its largest magnitude
+    over revolution k, and d_(k+1) / d_k = mu exactly: the fitted growth per revolution is mu."""
+    for mu in (0.5, 1.7):
+        theta = np.linspace(0.0, 5.1 * 2 * math.pi, 20401)      # revolutions 0-4 complete
+        omega = tw.OMEGA_SET + 3.0 * mu ** (theta / (2 * math.pi)) * np.sin(3 * theta)
+        change = np.abs(3.0 * mu ** (theta / (2 * math.pi)) * (1 - 1 / mu) * np.sin(3 * theta)) / tw.OMEGA_SET
+        rev = np.floor(theta / (2 * math.pi))
+        d = tw.departures({"cam.theta": theta, "cam.omega": omega})
+        assert d == pytest.approx([change[rev == k].max() for k in range(1, 5)], rel=1e-6)
+        assert tw.growth_per_revolution(d) == pytest.approx(mu, rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def predicted(reference):
+    """The Floquet limit of each ordering along the monolithic revolution: scan, then bisection to 4 %."""
+    ref, _, track = reference
+    scan = (2e-5, 3e-5, 4.5e-5, 6.5e-5, 9e-5, 1.2e-4)
+    return {o: tw.floquet_limit(ref.model, ref.drive, track, o, scan, rel=0.04) for o in tw.ORDERINGS}
+
+
+def test_small_steps_are_stable_in_the_floquet_sense(reference):
+    """The scene is autonomous (no explicit time), so the monodromy of its periodic state has the trivial
+    multiplier 1 (a shift along the orbit); at a small step the scheme's monodromy must show it, and its
+    other multipliers must be far below 1 (the physics damps: rod damping 2 %, motor tau = 2 ms). Revolution 0,
+    the fixture's, starts off the periodic state (the shaft at 314 instead of 371 rad/s), so there the trivial
+    multiplier is 1 only to a few % (the study's periodic revolution gives 1.0002 and 1.0015 at 10 us)."""
+    ref, _, track = reference
+    for ordering in tw.ORDERINGS:
+        nontrivial, trivial = tw.floquet_multiplier(tw.monodromy(ref.model, ref.drive, track, 1e-5, ordering))
+        assert trivial == pytest.approx(1.0, abs=0.05), ordering
+        assert nontrivial < 0.05, ordering
+
+
+@pytest.mark.parametrize("ordering", tw.ORDERINGS)
+def test_measured_limit_agrees_with_the_floquet_prediction(predicted, ordering):
+    """Same question on both sides: does a perturbation of the co-simulation grow from one cam revolution to
+    the next? Theory: the largest non-trivial Floquet multiplier of the linearised scheme crosses 1 at the
+    predicted dt. Measurement: core co-simulation runs of REVOLUTIONS revolutions, stable when omega(theta)'s
+    change from revolution to revolution does not grow (fitted growth <= GROWTH_LIMIT = 1.25, which the
+    multiplier passes within about 1 % of dt after 1). The multiplier is steep in dt (Jacobi: 0.30 at 43 us,
+    6.7 at 52 us, 785 at 63 us per revolution; Gauss-Seidel: 0.0018 at 88.5 us, 2.2 at 92.8 us), so a run
+    at 8 % below the prediction must settle and one at 8 % above must grow or diverge: the measured limit
+    lies within 8 % (+- the prediction's 2 % bisection) of the prediction. The goal is 15 %; the full study
+    (python -m scenarios.two_way, FMU runs) found Jacobi 50.3 / 49.5 us, Gauss-Seidel 93.0 / 92.3 us."""
+    limit, _ = predicted[ordering]
+    assert 3e-5 < limit < 1.5e-4, limit
+    def run(dt, t_end):
+        return tw.run_core(ordering, dt, t_end)
+    below, above = tw.periodic_probe(run, 0.92 * limit), tw.periodic_probe(run, 1.08 * limit)
+    assert below["stable"] and below["growth_per_revolution"] < 1.0, below
+    assert not above["stable"], above
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ordering", tw.ORDERINGS)
+def test_bisected_limits_agree_within_five_percent(reference, ordering):
+    """The long version: both limits bisected to 2 % (the study's settings, core runs instead of FMUs);
+    their ratio must lie within 5 % of 1 (study: 1.02 Jacobi, 1.01 Gauss-Seidel)."""
+    ref, _, track = reference
+    predicted, _ = tw.floquet_limit(ref.model, ref.drive, track, ordering, tw.FULL["scan"], rel=0.02)
+    def probe(dt):
+        return tw.periodic_probe(lambda h, t_end: tw.run_core(ordering, h, t_end), dt)["stable"]
+    ok, bad = tw.bisect_limit(probe, *tw.FULL["bracket"], rel=0.02, log=lambda *_: None)
+    assert math.sqrt(ok * bad) / predicted == pytest.approx(1.0, abs=0.05), (ok, bad, predicted)
