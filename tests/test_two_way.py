@@ -22,6 +22,8 @@ from scipy.integrate import solve_ivp
 import build_fmu
 from fsm_core import CamDrive, CamProfile, FsmError
 from scenarios import two_way as tw
+from scenarios import two_way_floquet as twf
+from scenarios import two_way_study as tws
 from scenarios.master import Slave
 
 PROFILE = CamProfile(omega=100 * math.pi, rise_law="cycloidal", return_law="cycloidal")
@@ -194,7 +196,7 @@ def reference():
     """The monolithic run over the first cam revolution (21.1 ms) and its track for the Floquet monodromy."""
     ref = tw.Monolithic(tw.beam_model(), tw.make_drive())
     sol = ref.solve(21.5e-3, rtol=REF_RTOL)
-    return ref, sol, tw.reference_track(ref, sol, 0, 5e-6)
+    return ref, sol, twf.reference_track(ref, sol, 0, 5e-6)
 
 
 def test_monolithic_reference_keeps_the_energy_balance(reference):
@@ -216,7 +218,7 @@ def test_cosimulation_converges_to_the_monolithic_run(reference, ordering):
     steps = (1e-5, 2e-5)
     errs = [tw.errors(tw.run_core(ordering, dt)[0], ref, sol) for dt in steps]
     for k in tw.SIGNALS:
-        assert tw.order(steps, [e[k] for e in errs]) > 0.8, (k, errs)
+        assert tws.order(steps, [e[k] for e in errs]) > 0.8, (k, errs)
     assert max(errs[0].values()) < 0.02
 
 
@@ -226,12 +228,12 @@ def test_assembled_step_jacobian_equals_finite_differences_of_the_scheme(referen
     one_step, which runs the real units (Simulation, CamDrive) through exchange_and_step."""
     ref, sol, _ = reference
     t, dt = 3e-3, 5e-5
-    z = tw.reference_state(ref, sol, t)
-    want = tw.step_jacobian(ref.model, z, t, dt, ordering)
-    P, (theta1, omega1) = tw.cam_step_jacobians(ref.drive, z[-3:-2], z[-2:-1], z[-1:], dt)
-    U = (tw.cam_output_jacobian(ref.drive, z[-3], z[-2], z[-1]) if ordering == "jacobi" else
-         tw.cam_output_jacobian(ref.drive, theta1[0], omega1[0], z[-1]))
-    got = tw.scheme_jacobian(tw.beam_step_map(ref.model, dt), P[0], U, ordering)
+    z = twf.reference_state(ref, sol, t)
+    want = twf.step_jacobian(ref.model, z, t, dt, ordering)
+    P, (theta1, omega1) = twf.cam_step_jacobians(ref.drive, z[-3:-2], z[-2:-1], z[-1:], dt)
+    U = (twf.cam_output_jacobian(ref.drive, z[-3], z[-2], z[-1]) if ordering == "jacobi" else
+         twf.cam_output_jacobian(ref.drive, theta1[0], omega1[0], z[-1]))
+    got = twf.scheme_jacobian(twf.beam_step_map(ref.model, dt), P[0], U, ordering)
     assert np.max(np.abs(got - want)) <= 1e-8 * np.max(np.abs(want))
 
 
@@ -254,7 +256,7 @@ def predicted(reference):
     """The Floquet limit of each ordering along the monolithic revolution: scan, then bisection to 4 %."""
     ref, _, track = reference
     scan = (2e-5, 3e-5, 4.5e-5, 6.5e-5, 9e-5, 1.2e-4)
-    return {o: tw.floquet_limit(ref.model, ref.drive, track, o, scan, rel=0.04) for o in tw.ORDERINGS}
+    return {o: twf.floquet_limit(ref.model, ref.drive, track, o, scan, rel=0.04) for o in tw.ORDERINGS}
 
 
 def test_small_steps_are_stable_in_the_floquet_sense(reference):
@@ -265,7 +267,7 @@ def test_small_steps_are_stable_in_the_floquet_sense(reference):
     multiplier is 1 only to a few % (the study's periodic revolution gives 1.0002 and 1.0015 at 10 us)."""
     ref, _, track = reference
     for ordering in tw.ORDERINGS:
-        nontrivial, trivial = tw.floquet_multiplier(tw.monodromy(ref.model, ref.drive, track, 1e-5, ordering))
+        nontrivial, trivial = twf.floquet_multiplier(twf.monodromy(ref.model, ref.drive, track, 1e-5, ordering))
         assert trivial == pytest.approx(1.0, abs=0.05), ordering
         assert nontrivial < 0.05, ordering
 
@@ -285,7 +287,7 @@ def test_measured_limit_agrees_with_the_floquet_prediction(predicted, ordering):
     assert 3e-5 < limit < 1.5e-4, limit
     def run(dt, t_end):
         return tw.run_core(ordering, dt, t_end)
-    below, above = tw.periodic_probe(run, 0.92 * limit), tw.periodic_probe(run, 1.08 * limit)
+    below, above = tws.periodic_probe(run, 0.92 * limit), tws.periodic_probe(run, 1.08 * limit)
     assert below["stable"] and below["growth_per_revolution"] < 1.0, below
     assert not above["stable"], above
 
@@ -296,8 +298,8 @@ def test_bisected_limits_agree_within_five_percent(reference, ordering):
     """The long version: both limits bisected to 2 % (the study's settings, core runs instead of FMUs);
     their ratio must lie within 5 % of 1 (study: 1.02 Jacobi, 1.01 Gauss-Seidel)."""
     ref, _, track = reference
-    predicted, _ = tw.floquet_limit(ref.model, ref.drive, track, ordering, tw.FULL["scan"], rel=0.02)
+    predicted, _ = twf.floquet_limit(ref.model, ref.drive, track, ordering, tws.FULL["scan"], rel=0.02)
     def probe(dt):
-        return tw.periodic_probe(lambda h, t_end: tw.run_core(ordering, h, t_end), dt)["stable"]
-    ok, bad = tw.bisect_limit(probe, *tw.FULL["bracket"], rel=0.02, log=lambda *_: None)
+        return tws.periodic_probe(lambda h, t_end: tw.run_core(ordering, h, t_end), dt)["stable"]
+    ok, bad = tw.bisect_limit(probe, *tws.FULL["bracket"], rel=0.02, log=lambda *_: None)
     assert math.sqrt(ok * bad) / predicted == pytest.approx(1.0, abs=0.05), (ok, bad, predicted)
