@@ -342,7 +342,6 @@ class ModalStepper(Stepper):
         ``weights`` @ q and ``weights`` @ y, shapes (m, r), for weights of shape (r, n). O(n_modes m)
         for the modal coordinates, plus the readout; the stepper ends at times[-1]."""
         h = np.asarray(times, float) - self._t
-        k = self._w.size
         T11, T12, T21, T22 = transition(self._w[:, None], self._z[:, None], h[None, :])
         eta_p = self._p[self._keep] / (self._w * self._w)
         e, de = (self._eta - eta_p)[:, None], self._deta[:, None]
@@ -351,8 +350,6 @@ class ModalStepper(Stepper):
         Phi = self._Phi if weights is None else weights @ self._Phi
         static = static if weights is None else weights @ static
         self._eta, self._deta, self._t = eta[:, -1].copy(), deta[:, -1].copy(), float(times[-1])
-        if k == 0:
-            return np.broadcast_to(static, (h.size, static.size)).copy(), np.zeros((h.size, static.size))
         return (Phi @ eta).T + static, (Phi @ deta).T
 
     def _state_body(self):

@@ -278,7 +278,7 @@ class Simulation:
     def scalars(self) -> dict[str, float]:
         """The scalar outputs named in :data:`SCALARS` at the current time; for the "exact" integrator on a
         collinear chain in closed form (:mod:`fsm_core.axial_outputs`), else from :meth:`outputs`."""
-        if self._guard is None and self.integrator in LINEAR_METHODS:
+        if self.integrator in LINEAR_METHODS:
             base = self.system.base(self.t)
             if collinear(self.model, base):
                 return axial_scalars(self.model, self.q, self.y, self._stepper.ydot, base, self._origin)

@@ -61,6 +61,7 @@ __all__ = ["run_bench", "add_parser", "main", "paper_chain", "ours_exact", "mujo
 
 V_BASE, F_TIP, T_END, DT_OUT = 2.0, 2.0, 1e-3, 1e-5    # [m/s], [N], [s], [s]: the paper's case
 GRID = DT_OUT * np.arange(int(round(T_END / DT_OUT)) + 1)
+STRIKE = BasePiece(0.0, BaseState(0.0, V_BASE, 0.0), "taylor")   # the cam strikes the rod at V_BASE from t = 0
 TOL_PAPER = 1e-3                     # relative tip-displacement error each method must reach
 RUN_LIMIT = 30.0                     # [s] a search stops once one run takes longer than this
 MAX_HALVINGS = 14
@@ -90,7 +91,7 @@ def ours(n_segments: int, integrator: str = "exact", rtol: float = 1e-8, readout
     """Our chain from spec to x_tip on GRID. ``readout``: "state" (x_b + Σu) or "scalars" (sim.scalars())."""
     start = time.perf_counter()
     model = paper_chain(n_segments)[0]
-    sim = Simulation(model, BasePiece(0.0, BaseState(0.0, V_BASE, 0.0), "taylor"), integrator=integrator,
+    sim = Simulation(model, STRIKE, integrator=integrator,
                      rtol=rtol, atol=rtol * 1e-4)
     setup = time.perf_counter() - start
     q0_sum, x = float(np.sum(sim.q)), np.zeros(GRID.size)
@@ -105,7 +106,7 @@ def ours_trajectory(n_segments: int) -> dict:
     vectorised modal update, x_tip = x_b + Σu − Σu(0) through a weight row of ones."""
     start = time.perf_counter()
     model = paper_chain(n_segments)[0]
-    sim = Simulation(model, BasePiece(0.0, BaseState(0.0, V_BASE, 0.0), "taylor"), integrator="exact")
+    sim = Simulation(model, STRIKE, integrator="exact")
     setup = time.perf_counter() - start
     q0_sum = float(np.sum(sim.q))
     tip, _ = sim.trajectory(GRID, np.ones((1, model.n_dof)))
@@ -113,15 +114,14 @@ def ours_trajectory(n_segments: int) -> dict:
 
 
 def ours_stepper(n_segments: int) -> dict:
-    """The exact modal stepper alone (fsm_core.integrate.make_stepper), without Simulation's per-step
-    outputs and energy guard: what the modal update itself costs. Same x_tip readout (x_b + Σu)."""
+    """The exact modal stepper alone (fsm_core.integrate.make_stepper), without Simulation's input handling
+    and readout: what the modal update itself costs. Same x_tip readout (x_b + Σu)."""
     from fsm_core import BeamSystem
     from fsm_core.integrate import make_stepper
     start = time.perf_counter()
     model = paper_chain(n_segments)[0]
-    piece = BasePiece(0.0, BaseState(0.0, V_BASE, 0.0), "taylor")
-    sim = Simulation(model, piece, integrator="rk45")          # only for the initial state (equilibrium, jump)
-    stepper = make_stepper(BeamSystem(model, piece), 0.0, sim.q, sim.y, method="exact")
+    sim = Simulation(model, STRIKE, integrator="rk45")         # only for the initial state (equilibrium, jump)
+    stepper = make_stepper(BeamSystem(model, STRIKE), 0.0, sim.q, sim.y, method="exact")
     setup = time.perf_counter() - start
     q0_sum, x = float(np.sum(stepper.q)), np.zeros(GRID.size)
     for k, t in enumerate(GRID[1:], 1):

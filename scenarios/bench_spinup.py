@@ -29,7 +29,7 @@ from .spinup import SPINUP, base_angle, run_spinup
 
 __all__ = ["BENDING_GRID", "BENDING_MODEL", "bending_model_difference", "cheapest", "exudyn_spin",
            "hinge_chain_xml", "hub_rate", "measured_order", "mujoco_spin", "ours_spin", "ours_spin_with",
-           "richardson", "spinup_table", "tip_deflection"]
+           "richardson", "spinup_table", "hinge_tip_deflection"]
 
 
 SPIN_STOP, SPIN_TIMES = 10.0, (5.0, 10.0)        # [s] first 10 s of the 20 s case: the minimum is at ≈ 6.8 s
@@ -100,16 +100,14 @@ def ours_spin_with(n_segments: int, stop: float, times, integrator: str, setting
     w = np.zeros(t.size)                                  # "comoving", no load: undeflected at t = 0
     for k in range(1, t.size):
         sim.step_to(float(t[k]), max_evaluations=OURS_WORK_LIMIT)
-        w[k] = tip_deflection(sim)
+        w[k] = sim.outputs().tip_in_base[1]            # the guard's outputs at this state: no new work
     return {"q": spin_quantities(t, w, times), "wall": time.perf_counter() - start}
 
 
-def tip_deflection(sim: Simulation) -> float:
-    """Tip deflection in the base frame [m]: for the "bending" chain l Σ_i sin φ_i, φ_i = Σ_{j≤i} θ_j (the
-    hinge chain's geometry, as :func:`mujoco_spin` reads MuJoCo's), else ``sim.outputs().tip_in_base[1]``."""
-    if sim.model.dofs == "bending":
-        return float(sim.model.segment_length * np.sum(np.sin(np.cumsum(sim.q))))
-    return float(sim.outputs().tip_in_base[1])
+def hinge_tip_deflection(angles: np.ndarray, l: float) -> float:
+    """Tip deflection [m] of a hinge chain of links of length ``l`` [m] in the hub frame: l Σ_i sin φ_i, with
+    φ_i = Σ_{j≤i} the hinge angles [rad] (how :func:`mujoco_spin` reads MuJoCo's chain)."""
+    return float(l * np.sum(np.sin(np.cumsum(angles))))
 
 
 def exudyn_spin(n_elements: int, steps: int, stop: float, times, element: str = "gebeam") -> dict:
@@ -211,7 +209,7 @@ def mujoco_spin(n_links: int, integrator: str, dt: float, stop: float, times, re
                 if data.warning[bad].number:                   # diverged: MuJoCo reset the state
                     return {"q": np.full(len(times) + 1, np.inf), "wall": time.perf_counter() - start,
                             "track_rad": np.inf}
-                w[(k + 1) // per] = l * np.sum(np.sin(np.cumsum(data.qpos[1:])))
+                w[(k + 1) // per] = hinge_tip_deflection(data.qpos[1:], l)
     finally:
         mujoco.set_mju_user_warning(handler)
     return {"q": spin_quantities(np.arange(w.size) * SPIN_DT_OUT, w, times), "wall": time.perf_counter() - start,

@@ -213,13 +213,11 @@ def feedback_reference(scenario: Scenario, beam_i, drive_i, times: np.ndarray) -
     values, tip0 = {}, None
     for t in times:
         z = sol.sol(float(t))
-        ev, F, omega_dot = mono.evaluate(float(t), z)
+        ev, F, _ = mono.evaluate(float(t), z)
         out = outputs(model, ev, z[:n], z[n:2 * n])
         tip0 = out.r_tip if tip0 is None else tip0
-        s, ds, d2s, _ = (float(v) for v in drive.profile.follower(z[-2]))
-        omega = float(z[-1])
-        cam = {"s": s, "v": ds * omega, "a": d2s * omega**2 + ds * omega_dot, "theta": float(z[-2]), "omega": omega,
-               "torque": drive.c_m * (drive.omega_set - omega), "load_torque": F * ds}
+        drive.load_state({"t": float(t), "theta": float(z[-2]), "omega": float(z[-1]), "F": F})
+        cam = drive.outputs()._asdict()                 # the drive's outputs on the state, with F = F_base
         row = {f"{beam_i.name}.{k}": v for k, v in scalars_of(out, tip0).items()}
         row.update({f"{drive_i.name}.{k}": v for k, v in cam.items()})
         for k, v in row.items():

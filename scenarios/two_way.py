@@ -118,7 +118,7 @@ class Monolithic:
         s, ds, d2s, _ = (float(v) for v in d.profile.follower(theta))
         self._base = BaseState(s, ds * omega, d2s * omega**2)       # a_b does not change F_base
         F = float(outputs(self.model, self.system.evaluate(t, q, y), q, y).base_load[0])
-        omega_dot = (d.c_m * (d.omega_set - omega) - F * ds) / d.J
+        omega_dot = float(d.rates(theta, omega, F)[1])
         self._base = BaseState(s, ds * omega, d2s * omega**2 + ds * omega_dot)
         return self.system.evaluate(t, q, y), F, omega_dot
 

@@ -108,7 +108,7 @@ def cam_output_jacobian(drive: CamDrive, theta: float, omega: float, F: float) -
     """d(s, v, a) / d(theta, omega, F) of the drive's outputs (module docstring of fsm_core.cam_drive:
     v = s' omega, a = s'' omega^2 + s' omega_dot, J omega_dot = c_m (omega_set - omega) - F s'), shape (3, 3)."""
     s, ds, d2s, d3s = (float(x) for x in drive.profile.follower(theta))
-    omega_dot = (drive.c_m * (drive.omega_set - omega) - F * ds) / drive.J
+    omega_dot = float(drive.rates(theta, omega, F)[1])
     return np.array([[ds, 0.0, 0.0], [d2s * omega, ds, 0.0],
                      [d3s * omega**2 + d2s * omega_dot - ds * F * d2s / drive.J,
                       2 * d2s * omega - ds * drive.c_m / drive.J, -ds * ds / drive.J]])

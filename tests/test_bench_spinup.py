@@ -9,7 +9,7 @@ import scipy.linalg
 
 from scenarios.bench_spinup import (BENDING_MODEL, SPIN_QUICK_STOP, SPIN_QUICK_TIMES, cheapest, hinge_chain_xml,
                                     hub_rate, measured_order, mujoco_spin, ours_spin, ours_spin_with, richardson,
-                                    spinup_table, tip_deflection)
+                                    spinup_table, hinge_tip_deflection)
 from scenarios.spinup import SPINUP
 
 BETA1_L = 1.8751040687   # first root of cos βL cosh βL = −1 (clamped-free Euler–Bernoulli beam)
@@ -116,12 +116,13 @@ def test_quick_table_search_finds_a_generalized_alpha_row_that_meets_1e2(quick_r
     assert info["bending_model_difference"] < 1e-3
 
 
-def test_bending_tip_deflection_is_the_chains_tip_in_the_base_frame():
-    """The benchmark's l Σ sin φ_i of the hinge angles equals the core's tip position in the base frame."""
+def test_hinge_tip_deflection_is_the_bending_chains_tip_in_the_base_frame():
+    """MuJoCo's readout, l Σ sin φ_i of the hinge angles, equals the core's tip position in the base frame."""
     from dataclasses import replace
 
     from fsm_core import Simulation, discretise
     from scenarios.spinup import base_angle
     sim = Simulation(discretise(replace(SPINUP, n_segments=5, dofs="bending")), base_angle, initial="comoving",
                      q0=np.random.default_rng(2).uniform(-0.6, 0.6, 5), y0=np.zeros(5), t0=3.0)
-    assert tip_deflection(sim) == pytest.approx(sim.outputs().tip_in_base[1], rel=1e-13)
+    assert hinge_tip_deflection(sim.q, sim.model.segment_length) == pytest.approx(sim.outputs().tip_in_base[1],
+                                                                             rel=1e-13)
